@@ -1,0 +1,1 @@
+"""The kinematic grid world: ground truth, safety monitor and plan validator."""
