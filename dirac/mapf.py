@@ -1,0 +1,109 @@
+"""One-shot and lifelong MAPF runs of the planner, in process (sans-I/O).
+
+These drive the same per-zone resolver and grant rule the protocol runs,
+with every robot's state updated as its agent would: waiting time (ticks
+since it was last on its goal) and the stuck counter.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from .planning.decision import FleetStep, make_resolver
+from .planning.state import Eviction, RobotState
+from .world.distance import Distances, lower_bound
+from .world.grid import Cell, Config, Grid
+from .world.zones import ZoneLayout
+
+Progress = Callable[[int, int], None]  # (step, robots on goal)
+
+
+@dataclass
+class MapfResult:
+    configs: list[Config]
+    goals: list[Cell]
+    solved: bool
+    steps: int
+    lb_soc: int
+    lb_makespan: int
+    fields_computed: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def at_goal(self) -> int:
+        return sum(c == g for c, g in zip(self.configs[-1], self.goals))
+
+
+def trajectory_digest(configs: Sequence[Sequence[int]]) -> str:
+    """SHA-256 of the trajectories: one line per step, cells comma-separated."""
+    h = hashlib.sha256()
+    for q in configs:
+        h.update(",".join(map(str, q)).encode())
+        h.update(b"\n")
+    return h.hexdigest()
+
+
+def next_states(
+    states: Sequence[RobotState],
+    moves: Sequence[Cell],
+    fields: Callable[[Cell], object],
+    evictions: dict[int, Eviction] | None = None,
+) -> list[RobotState]:
+    """Each robot's bookkeeping after a tick: waiting and stuck counters, and
+    the eviction it was asked for (dropped once it has moved)."""
+    evictions = evictions or {}
+    out = []
+    for s, m in zip(states, moves):
+        goal = s.goal
+        d = fields(goal)
+        waiting = 0 if m == goal else s.waiting + 1
+        progressed = d[m] < d[s.cell] or m == goal  # type: ignore[index]
+        stuck = 0 if progressed else s.stuck + 1
+        ev = evictions.get(s.robot) if m == s.cell else None
+        out.append(s._replace(cell=m, waiting=waiting, stuck=stuck, evict=ev))
+    return out
+
+
+def solve(
+    grid: Grid,
+    starts: Sequence[Cell],
+    goals: Sequence[Cell],
+    zones: ZoneLayout,
+    resolver: str = "pibt",
+    seed: int = 0,
+    max_steps: int = 1000,
+    distances: Distances | None = None,
+    progress: Progress | None = None,
+) -> MapfResult:
+    """Run until every robot stands on its goal or ``max_steps`` ticks."""
+    _check_instance(grid, starts, goals)
+    distances = distances or Distances(grid)
+    lb_soc, lb_mk = lower_bound(distances, starts, goals)
+    step = FleetStep(grid, zones, make_resolver(resolver, grid, zones, distances, seed))
+    states = [RobotState(i, s, g) for i, (s, g) in enumerate(zip(starts, goals))]
+    configs: list[Config] = [list(starts)]
+    goals = list(goals)
+    for tick in range(max_steps):
+        if configs[-1] == goals:
+            break
+        moves, evictions = step(states, tick)
+        states = next_states(states, moves, distances.field, evictions)
+        configs.append(moves)
+        if progress:
+            progress(tick + 1, sum(m == g for m, g in zip(moves, goals)))
+    return MapfResult(
+        configs, goals, configs[-1] == goals, len(configs) - 1, lb_soc, lb_mk, distances.computed
+    )
+
+
+def _check_instance(grid: Grid, starts: Sequence[Cell], goals: Sequence[Cell]) -> None:
+    if len(starts) != len(goals):
+        raise ValueError(f"{len(starts)} starts but {len(goals)} goals")
+    for what, cells in (("start", starts), ("goal", goals)):
+        for i, c in enumerate(cells):
+            grid.check_free(c, f"robot {i}'s {what}")
+        if len(set(cells)) != len(cells):
+            dup = next(c for c in cells if list(cells).count(c) > 1)
+            raise ValueError(f"two robots share {what} cell {dup}")

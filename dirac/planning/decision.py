@@ -1,0 +1,127 @@
+"""One tick for every zone: resolve, grant, and combine the grants into moves.
+
+This is exactly what the protocol runs (DESIGN §3): every zone resolves
+its own snapshot and grants moves into the cells it owns; a robot then
+executes
+
+1. the move its home zone granted, if any — a home grant is what lets
+   another robot follow it into its cell, so it must be the one taken;
+2. else the move granted by the lowest-numbered other zone it belongs to;
+3. else it waits.
+
+Why that is safe: a cell X is entered only with the grant of X's owner,
+which saw every robot that could enter X; X's occupant is X's owner's own
+member, and leaves exactly as that owner decided, so a follower never meets
+it; a robot leaving by another zone's grant was planned by its home as
+staying, so nobody follows it. Rings and swaps need every link granted by
+one zone, which the grant rule forbids.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol, Sequence
+
+from ..world.distance import Distances
+from ..world.grid import Cell, Grid
+from ..world.zones import ZoneId, ZoneLayout
+from .force import ForceResolver
+from .grant import grant
+from .pibt import PibtResolver
+from .state import Eviction, RobotState, ZonePlan, by_priority
+
+
+class Resolver(Protocol):
+    name: str
+
+    def decide(self, zone: ZoneId, members: Sequence[RobotState], tick: int) -> ZonePlan:
+        """Proposed next cell of every member (its own cell to wait), and
+        the evictions the zone asks of others."""
+        ...
+
+
+RESOLVERS = {"pibt": PibtResolver, "force": ForceResolver}
+
+
+def make_resolver(
+    name: str, grid: Grid, zones: ZoneLayout, distances: Distances, seed: int = 0
+) -> Resolver:
+    try:
+        cls = RESOLVERS[name]
+    except KeyError:
+        raise ValueError(f"unknown resolver {name!r}; choose from {', '.join(sorted(RESOLVERS))}")
+    return cls(grid, zones, distances, seed=seed)
+
+
+class ZoneGrants(NamedTuple):
+    """What one zone decides in a round: robot id -> cell it may enter, and
+    robot id -> the eviction it asks of the robot."""
+
+    moves: dict[int, Cell]
+    evictions: dict[int, Eviction]
+
+
+def zone_grants(
+    resolver: Resolver,
+    zone: ZoneId,
+    members: Sequence[RobotState],
+    tick: int,
+    owner: Sequence[ZoneId],
+    neighbors: Sequence[tuple[Cell, ...]],
+    blocked: frozenset[Cell] = frozenset(),
+) -> ZoneGrants:
+    """Resolve one zone's snapshot and pass the proposals through the grant rule."""
+    members = list(members)
+    plan = resolver.decide(zone, members, tick)
+    moves = grant(zone, members, plan.moves, by_priority(members), owner, neighbors, blocked)
+    return ZoneGrants(moves, plan.evictions)
+
+
+def merge_evictions(decisions: Sequence[ZoneGrants]) -> dict[int, Eviction]:
+    """The strongest eviction asked of each robot this round."""
+    out: dict[int, Eviction] = {}
+    for d in decisions:
+        for robot, ev in d.evictions.items():
+            if robot not in out or ev.key > out[robot].key:
+                out[robot] = ev
+    return out
+
+
+def choose_move(
+    state: RobotState, memberships: Sequence[ZoneId], home: ZoneId, grants: dict[ZoneId, ZoneGrants]
+) -> Cell:
+    """The one move a robot executes, given the grants of the zones it is in."""
+    if home in grants:
+        own = grants[home].moves.get(state.robot)
+        if own is not None:
+            return own
+    for z in memberships:
+        if z != home and z in grants:
+            g = grants[z].moves.get(state.robot)
+            if g is not None:
+                return g
+    return state.cell
+
+
+class FleetStep:
+    """All zones of an in-process fleet, one synchronous tick at a time."""
+
+    def __init__(self, grid: Grid, zones: ZoneLayout, resolver: Resolver) -> None:
+        self.grid, self.zones, self.resolver = grid, zones, resolver
+        self.owner = zones.owner_table
+        self.member_of = zones.membership_table
+        self.nbr = grid.neighbor_table
+
+    def __call__(
+        self, states: Sequence[RobotState], tick: int
+    ) -> tuple[list[Cell], dict[int, Eviction]]:
+        """Every robot's next cell, and the evictions it carries into the next round."""
+        by_zone: dict[ZoneId, list[RobotState]] = {}
+        for s in states:
+            for z in self.member_of[s.cell]:
+                by_zone.setdefault(z, []).append(s)
+        grants = {
+            z: zone_grants(self.resolver, z, members, tick, self.owner, self.nbr)
+            for z, members in sorted(by_zone.items())
+        }
+        moves = [choose_move(s, self.member_of[s.cell], self.owner[s.cell], grants) for s in states]
+        return moves, merge_evictions([grants[z] for z in sorted(grants)])
