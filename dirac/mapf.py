@@ -11,7 +11,9 @@ import hashlib
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-from .planning.decision import FleetStep, make_resolver
+from dataclasses import replace
+
+from .planning.decision import FleetStep, PlannerConfig, make_resolver
 from .planning.state import Eviction, RobotState
 from .world.distance import Distances, lower_bound
 from .world.grid import Cell, Config, Grid
@@ -45,25 +47,33 @@ def trajectory_digest(configs: Sequence[Sequence[int]]) -> str:
     return h.hexdigest()
 
 
-def next_states(
-    states: Sequence[RobotState],
-    moves: Sequence[Cell],
-    fields: Callable[[Cell], object],
-    evictions: dict[int, Eviction] | None = None,
-) -> list[RobotState]:
-    """Each robot's bookkeeping after a tick: waiting and stuck counters, and
-    the eviction it was asked for (dropped once it has moved)."""
-    evictions = evictions or {}
-    out = []
-    for s, m in zip(states, moves):
-        goal = s.goal
-        d = fields(goal)
-        waiting = 0 if m == goal else s.waiting + 1
-        progressed = d[m] < d[s.cell] or m == goal  # type: ignore[index]
-        stuck = 0 if progressed else s.stuck + 1
-        ev = evictions.get(s.robot) if m == s.cell else None
-        out.append(s._replace(cell=m, waiting=waiting, stuck=stuck, evict=ev))
-    return out
+class Bookkeeping:
+    """What each robot's agent tracks between ticks: waiting time, and the
+    stuck counter s = ticks since it last came closer to its goal than ever
+    before (so shuttling back and forth still counts as stuck)."""
+
+    def __init__(self, states: Sequence[RobotState], fields: Callable[[Cell], Sequence[int]]):
+        self.fields = fields
+        self.best = [fields(s.goal)[s.cell] for s in states]
+
+    def advance(
+        self,
+        states: Sequence[RobotState],
+        moves: Sequence[Cell],
+        evictions: dict[int, Eviction] | None = None,
+    ) -> list[RobotState]:
+        evictions = evictions or {}
+        out = []
+        for k, (s, m) in enumerate(zip(states, moves)):
+            d = self.fields(s.goal)[m]
+            if d < self.best[k] or m == s.goal:
+                self.best[k], stuck = d, 0
+            else:
+                stuck = s.stuck + 1
+            waiting = 0 if m == s.goal else s.waiting + 1
+            ev = evictions.get(s.robot) if m == s.cell else None  # dropped once it moved
+            out.append(s._replace(cell=m, waiting=waiting, stuck=stuck, evict=ev))
+        return out
 
 
 def solve(
@@ -71,25 +81,34 @@ def solve(
     starts: Sequence[Cell],
     goals: Sequence[Cell],
     zones: ZoneLayout,
-    resolver: str = "pibt",
-    seed: int = 0,
+    config: PlannerConfig = PlannerConfig(),
+    *,
+    resolver: str | None = None,
+    seed: int | None = None,
     max_steps: int = 1000,
     distances: Distances | None = None,
     progress: Progress | None = None,
 ) -> MapfResult:
-    """Run until every robot stands on its goal or ``max_steps`` ticks."""
+    """Run until every robot stands on its goal or ``max_steps`` ticks.
+    ``resolver`` and ``seed`` override the config's."""
+    if resolver is not None:
+        config = replace(config, resolver=resolver)
+    if seed is not None:
+        config = replace(config, seed=seed)
     _check_instance(grid, starts, goals)
     distances = distances or Distances(grid)
     lb_soc, lb_mk = lower_bound(distances, starts, goals)
-    step = FleetStep(grid, zones, make_resolver(resolver, grid, zones, distances, seed))
+    planner, fields = make_resolver(config, grid, zones, distances, goal_cells=goals)
+    step = FleetStep(grid, zones, planner)
     states = [RobotState(i, s, g) for i, (s, g) in enumerate(zip(starts, goals))]
+    book = Bookkeeping(states, fields.field)
     configs: list[Config] = [list(starts)]
     goals = list(goals)
     for tick in range(max_steps):
         if configs[-1] == goals:
             break
         moves, evictions = step(states, tick)
-        states = next_states(states, moves, distances.field, evictions)
+        states = book.advance(states, moves, evictions)
         configs.append(moves)
         if progress:
             progress(tick + 1, sum(m == g for m, g in zip(moves, goals)))

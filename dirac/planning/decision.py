@@ -19,13 +19,15 @@ one zone, which the grant rule forbids.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol, Sequence
+from dataclasses import dataclass
+from typing import Iterable, NamedTuple, Protocol, Sequence
 
 from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
 from .force import ForceResolver
 from .grant import grant
+from .guidance import Guidance, potentials
 from .pibt import PibtResolver
 from .state import Eviction, RobotState, ZonePlan, by_priority
 
@@ -42,14 +44,34 @@ class Resolver(Protocol):
 RESOLVERS = {"pibt": PibtResolver, "force": ForceResolver}
 
 
+@dataclass(frozen=True)
+class PlannerConfig:
+    """How a fleet plans; every robot of a fleet must use the same."""
+
+    resolver: str = "pibt"
+    seed: int = 0
+    # soft one-way corridors: extra cost of a step against the flow (0: off)
+    one_way: float = 2.0
+    # extra cost of entering a cell where another robot will park (one-shot MAPF)
+    goal_penalty: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.resolver not in RESOLVERS:
+            raise ValueError(
+                f"unknown resolver {self.resolver!r}; choose from {', '.join(sorted(RESOLVERS))}"
+            )
+
+
 def make_resolver(
-    name: str, grid: Grid, zones: ZoneLayout, distances: Distances, seed: int = 0
-) -> Resolver:
-    try:
-        cls = RESOLVERS[name]
-    except KeyError:
-        raise ValueError(f"unknown resolver {name!r}; choose from {', '.join(sorted(RESOLVERS))}")
-    return cls(grid, zones, distances, seed=seed)
+    config: PlannerConfig,
+    grid: Grid,
+    zones: ZoneLayout,
+    distances: Distances,
+    goal_cells: Iterable[Cell] = (),
+) -> tuple[Resolver, Distances | Guidance]:
+    """The resolver, and the potential fields it descends."""
+    fields = potentials(grid, distances, config.one_way, goal_cells, config.goal_penalty)
+    return RESOLVERS[config.resolver](grid, zones, fields, seed=config.seed), fields
 
 
 class ZoneGrants(NamedTuple):
