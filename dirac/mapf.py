@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable, Sequence
 
 from dataclasses import replace
 
-from .planning.decision import FleetStep, PlannerConfig, make_resolver
+from .planning.decision import FleetStep, PlannerConfig, Tick, make_resolver
+from .planning.guidance import FieldMemo, Guidance
 from .planning.state import Eviction, RobotState
 from .world.distance import Distances, lower_bound
 from .world.grid import Cell, Config, Grid
@@ -28,14 +30,24 @@ class MapfResult:
     goals: list[Cell]
     solved: bool
     steps: int
-    lb_soc: int
-    lb_makespan: int
-    fields_computed: int = 0
-    extra: dict = field(default_factory=dict)
+    distances: Distances = field(repr=False)
 
     @property
     def at_goal(self) -> int:
         return sum(c == g for c, g in zip(self.configs[-1], self.goals))
+
+    @cached_property
+    def lower_bound(self) -> tuple[int, int]:
+        """(SoC, makespan) bounds; computed on demand, it is not planning work."""
+        return lower_bound(self.distances, self.configs[0], self.goals)
+
+    @property
+    def lb_soc(self) -> int:
+        return self.lower_bound[0]
+
+    @property
+    def lb_makespan(self) -> int:
+        return self.lower_bound[1]
 
 
 def trajectory_digest(configs: Sequence[Sequence[int]]) -> str:
@@ -52,17 +64,12 @@ class Bookkeeping:
     stuck counter s = ticks since it last came closer to its goal than ever
     before (so shuttling back and forth still counts as stuck)."""
 
-    def __init__(self, states: Sequence[RobotState], fields: Callable[[Cell], Sequence[int]]):
-        self.fields = fields
-        self.best = [fields(s.goal)[s.cell] for s in states]
+    def __init__(self, states: Sequence[RobotState], fields: Distances | Guidance):
+        self.fields = FieldMemo(fields)
+        self.best = [self.fields(s.goal)[s.cell] for s in states]
 
-    def advance(
-        self,
-        states: Sequence[RobotState],
-        moves: Sequence[Cell],
-        evictions: dict[int, Eviction] | None = None,
-    ) -> list[RobotState]:
-        evictions = evictions or {}
+    def advance(self, states: Sequence[RobotState], tick: Tick) -> list[RobotState]:
+        moves, evictions, routes = tick
         out = []
         for k, (s, m) in enumerate(zip(states, moves)):
             d = self.fields(s.goal)[m]
@@ -72,7 +79,9 @@ class Bookkeeping:
                 stuck = s.stuck + 1
             waiting = 0 if m == s.goal else s.waiting + 1
             ev = evictions.get(s.robot) if m == s.cell else None  # dropped once it moved
-            out.append(s._replace(cell=m, waiting=waiting, stuck=stuck, evict=ev))
+            route = routes.get(s.robot, s.route)
+            route = route[1:] if route and route[0] == m else ()  # off its route: dropped
+            out.append(s._replace(cell=m, waiting=waiting, stuck=stuck, evict=ev, route=route))
         return out
 
 
@@ -97,23 +106,27 @@ def solve(
         config = replace(config, seed=seed)
     _check_instance(grid, starts, goals)
     distances = distances or Distances(grid)
-    lb_soc, lb_mk = lower_bound(distances, starts, goals)
     planner, fields = make_resolver(config, grid, zones, distances, goal_cells=goals)
     step = FleetStep(grid, zones, planner)
     states = [RobotState(i, s, g) for i, (s, g) in enumerate(zip(starts, goals))]
-    book = Bookkeeping(states, fields.field)
+    fields.prefetch(goals)
+    for i, (s, g) in enumerate(zip(starts, goals)):
+        if fields.field(g)[s] == fields.unreachable:
+            raise ValueError(f"robot {i}: goal {g} is unreachable from {s}")
+    book = Bookkeeping(states, fields)
     configs: list[Config] = [list(starts)]
     goals = list(goals)
     for tick in range(max_steps):
         if configs[-1] == goals:
             break
-        moves, evictions = step(states, tick)
-        states = book.advance(states, moves, evictions)
+        outcome = step(states, tick)
+        moves = outcome.moves
+        states = book.advance(states, outcome)
         configs.append(moves)
         if progress:
             progress(tick + 1, sum(m == g for m, g in zip(moves, goals)))
     return MapfResult(
-        configs, goals, configs[-1] == goals, len(configs) - 1, lb_soc, lb_mk, distances.computed
+        configs, goals, configs[-1] == goals, len(configs) - 1, distances
     )
 
 

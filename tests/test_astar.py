@@ -55,16 +55,12 @@ def problems(draw: st.DrawFn) -> tuple[Grid, int, int]:
 
 # A 5x2 map on which the default (Manhattan) A* returns a 7-step path; the shortest is 5.
 DETOUR = ("..", "..", "..", "@.", "..")
-ASTAR_BUG = ("BUG: astar unpacks the heap entry (f, -g, cell) as (f, g, cell), so the "
-             "popped g is the negated cost and paths can be longer than the shortest")
-
 
 def test_unique_shortest_route_through_a_maze() -> None:
     g = grid_of(".@...", ".@.@.", "...@.")
     assert astar(g, 0, 4) == [0, 5, 10, 11, 12, 7, 2, 3, 4]
 
 
-@pytest.mark.xfail(strict=True, reason=ASTAR_BUG)
 def test_route_around_an_obstacle_is_shortest() -> None:
     g = grid_of(*DETOUR)
     path = astar(g, 1, 8)
@@ -108,7 +104,6 @@ def test_path_is_empty_exactly_when_the_goal_is_unreachable(case: tuple[Grid, in
     assert (astar(g, start, goal) == []) == (goal not in bfs(g.free, start))
 
 
-@pytest.mark.xfail(strict=True, reason=ASTAR_BUG)
 @settings(deadline=None)
 @given(problems())
 @example((grid_of(*DETOUR), 1, 8))

@@ -183,8 +183,6 @@ def test_bad_goal_raises_cell_error(goal: int, fragment: str) -> None:
     assert d.computed == 0
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: dist() does not check the start cell: -1 wraps to the last "
-                   "cell and returns its distance, past the end raises IndexError, not CellError")
 @pytest.mark.parametrize("start", [-1, 4])
 def test_dist_rejects_an_off_map_start(start: int) -> None:
     d = Distances(grid_of("..", ".."))

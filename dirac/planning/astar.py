@@ -26,7 +26,8 @@ def astar(grid: Grid, start: Cell, goal: Cell, h: Heuristic | None = None) -> li
     cost = {start: 0}
     frontier = [(h(start), 0, start)]
     while frontier:
-        _, g, c = heapq.heappop(frontier)
+        _, neg_g, c = heapq.heappop(frontier)
+        g = -neg_g
         if c == goal:
             return _unwind(parent, goal)
         if g > cost[c]:

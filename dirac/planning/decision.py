@@ -75,11 +75,13 @@ def make_resolver(
 
 
 class ZoneGrants(NamedTuple):
-    """What one zone decides in a round: robot id -> cell it may enter, and
-    robot id -> the eviction it asks of the robot."""
+    """What one zone decides in a round: robot id -> cell it may enter,
+    robot id -> the eviction it asks of the robot, and robot id -> the route
+    it commits the robot to (an untied knot)."""
 
     moves: dict[int, Cell]
     evictions: dict[int, Eviction]
+    routes: dict[int, tuple[Cell, ...]]
 
 
 def zone_grants(
@@ -94,8 +96,9 @@ def zone_grants(
     """Resolve one zone's snapshot and pass the proposals through the grant rule."""
     members = list(members)
     plan = resolver.decide(zone, members, tick)
-    moves = grant(zone, members, plan.moves, by_priority(members), owner, neighbors, blocked)
-    return ZoneGrants(moves, plan.evictions)
+    order = plan.order if plan.order is not None else by_priority(members)
+    moves = grant(zone, members, plan.moves, order, owner, neighbors, blocked)
+    return ZoneGrants(moves, plan.evictions, plan.routes)
 
 
 def merge_evictions(decisions: Sequence[ZoneGrants]) -> dict[int, Eviction]:
@@ -111,11 +114,14 @@ def merge_evictions(decisions: Sequence[ZoneGrants]) -> dict[int, Eviction]:
 def choose_move(
     state: RobotState, memberships: Sequence[ZoneId], home: ZoneId, grants: dict[ZoneId, ZoneGrants]
 ) -> Cell:
-    """The one move a robot executes, given the grants of the zones it is in."""
+    """The one move a robot executes, given the grants of the zones it is in.
+    A robot on a committed route takes only its home zone's grant."""
     if home in grants:
         own = grants[home].moves.get(state.robot)
         if own is not None:
             return own
+    if state.route:
+        return state.cell
     for z in memberships:
         if z != home and z in grants:
             g = grants[z].moves.get(state.robot)
@@ -133,10 +139,8 @@ class FleetStep:
         self.member_of = zones.membership_table
         self.nbr = grid.neighbor_table
 
-    def __call__(
-        self, states: Sequence[RobotState], tick: int
-    ) -> tuple[list[Cell], dict[int, Eviction]]:
-        """Every robot's next cell, and the evictions it carries into the next round."""
+    def __call__(self, states: Sequence[RobotState], tick: int) -> "Tick":
+        """Every robot's next cell, and what it carries into the next round."""
         by_zone: dict[ZoneId, list[RobotState]] = {}
         for s in states:
             for z in self.member_of[s.cell]:
@@ -146,4 +150,14 @@ class FleetStep:
             for z, members in sorted(by_zone.items())
         }
         moves = [choose_move(s, self.member_of[s.cell], self.owner[s.cell], grants) for s in states]
-        return moves, merge_evictions([grants[z] for z in sorted(grants)])
+        decided = [grants[z] for z in sorted(grants)]
+        routes = {r: route for d in decided for r, route in d.routes.items()}
+        return Tick(moves, merge_evictions(decided), routes)
+
+
+class Tick(NamedTuple):
+    """The outcome of one tick for the whole fleet."""
+
+    moves: list[Cell]
+    evictions: dict[int, Eviction]
+    routes: dict[int, tuple[Cell, ...]]  # routes committed this tick (first cell = this move)

@@ -42,6 +42,7 @@ from typing import Sequence
 from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
+from .guidance import FieldMemo
 from .state import RobotState, ZonePlan, by_priority, mix, target
 
 Vec = tuple[float, float]
@@ -120,7 +121,7 @@ class ForceResolver:
         f: float = 1.0,
         deadlock_after: int = 2,
     ) -> None:
-        self.grid, self.zones, self.fields = grid, zones, distances.field
+        self.grid, self.zones, self.fields = grid, zones, FieldMemo(distances)
         self.nbr = grid.neighbor_table
         self.width = grid.width
         self.seed, self.f, self.deadlock_after = seed, f, deadlock_after
@@ -149,7 +150,7 @@ class ForceResolver:
         for k in order:
             out[k] = self.step_along(cells[k], self.force(k, members[k], index, power, rank, taken, tick))
             taken.add(intents[k])
-        return ZonePlan(out, {})
+        return ZonePlan(out, {}, {}, order)
 
     def force(
         self,

@@ -106,15 +106,29 @@ class Guidance:
             self._cache.move_to_end(goal)
             return cached
         self.grid.check_free(goal, "goal")
-        d = dijkstra(self._reversed, directed=True, indices=int(self._index[goal]))
-        full = np.full(self.grid.size, UNREACHABLE, dtype=np.uint32)
-        ok = np.isfinite(d)
-        full[self._free[ok]] = d[ok].astype(np.uint32)
-        out = array("I")
-        out.frombytes(full.tobytes())
-        self.computed += 1
-        self._remember(goal, out)
-        return out
+        self._compute([goal])
+        return self._cache[goal]
+
+    def prefetch(self, goals: Iterable[Cell], batch: int = 256) -> None:
+        """Compute many fields in few scipy calls (the per-call overhead
+        dominates on small maps)."""
+        todo = sorted({g for g in goals if g not in self._cache})
+        for g in todo:
+            self.grid.check_free(g, "goal")
+        for i in range(0, len(todo), batch):
+            self._compute(todo[i : i + batch])
+
+    def _compute(self, goals: list[Cell]) -> None:
+        rows = dijkstra(self._reversed, directed=True, indices=self._index[goals])
+        rows = np.atleast_2d(rows)
+        for goal, d in zip(goals, rows):
+            full = np.full(self.grid.size, UNREACHABLE, dtype=np.uint32)
+            ok = np.isfinite(d)
+            full[self._free[ok]] = d[ok].astype(np.uint32)
+            out = array("I")
+            out.frombytes(full.tobytes())
+            self.computed += 1
+            self._remember(goal, out)
 
     def _remember(self, goal: Cell, f: Field) -> None:
         size = f.itemsize * len(f)
@@ -123,6 +137,25 @@ class Guidance:
         while self._bytes > self.max_bytes and len(self._cache) > 1:
             _, old = self._cache.popitem(last=False)
             self._bytes -= old.itemsize * len(old)
+
+
+class FieldMemo:
+    """goal -> field through a plain dict in front of a cached provider: the
+    planner asks once per robot per tick, and an LRU's bookkeeping there
+    costs more than the planning. Bounded: cleared when it grows past
+    ``limit`` goals (the provider keeps its own cache)."""
+
+    def __init__(self, provider: Distances | Guidance, limit: int = 4096) -> None:
+        self.provider, self.limit = provider, limit
+        self._memo: dict[Cell, Field] = {}
+
+    def __call__(self, goal: Cell) -> Field:
+        f = self._memo.get(goal)
+        if f is None:
+            if len(self._memo) >= self.limit:
+                self._memo.clear()
+            f = self._memo[goal] = self.provider.field(goal)
+        return f
 
 
 def potentials(

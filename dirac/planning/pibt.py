@@ -29,6 +29,8 @@ from typing import Sequence
 from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
+from .guidance import FieldMemo
+from .knots import untangle
 from .state import Eviction, Key, RobotState, ZonePlan, inherited, mix, priority, target
 
 FREE = -1  # no robot in a cell / no decision yet
@@ -40,13 +42,20 @@ class PibtResolver:
     name = "pibt"
 
     def __init__(
-        self, grid: Grid, zones: ZoneLayout, distances: Distances, seed: int = 0, swap: bool = True
+        self,
+        grid: Grid,
+        zones: ZoneLayout,
+        distances: Distances,
+        seed: int = 0,
+        swap: bool = True,
+        knot_after: int = 8,
     ) -> None:
         self.nbr = grid.neighbor_table
         self.owner = zones.owner_table
-        self.fields = distances.field
+        self.fields = FieldMemo(distances)
         self.seed = seed
         self.swap = swap
+        self.knot_after = knot_after  # stuck ticks before a knot is untied (0: never)
         # scratch, cleaned after every decision: who stands / will stand where
         self._now = [FREE] * grid.size
         self._next = [FREE] * grid.size
@@ -60,6 +69,13 @@ class PibtResolver:
             return plan.run()
         finally:
             plan.cleanup()
+
+
+def _due(stuck: int, after: int) -> bool:
+    """Try to untie at ``after``, 2, 4, 8... times ``after`` stuck ticks: a knot
+    that cannot be untied now is not searched again every tick."""
+    n, r = divmod(stuck, after)
+    return stuck > 0 and r == 0 and n & (n - 1) == 0
 
 
 class _Plan:
@@ -76,6 +92,9 @@ class _Plan:
         self.key = [priority(m) for m in members]
         self.to: list[Cell] = [FREE] * len(members)
         self.evictions: dict[int, Eviction] = {}
+        self.knot_after = r.knot_after
+        self.routes = [m.route for m in members]  # committed: carried, or untied now
+        self.new_routes: dict[int, tuple[Cell, ...]] = {}
 
     def run(self) -> ZonePlan:
         for k, c in enumerate(self.cells):
@@ -83,10 +102,28 @@ class _Plan:
         limit = sys.getrecursionlimit()
         if limit < 4 * len(self.members) + 200:  # pushes chain through a whole corridor
             sys.setrecursionlimit(4 * len(self.members) + 200)
-        for k in sorted(range(len(self.members)), key=self.key.__getitem__, reverse=True):
+        order = sorted(range(len(self.members)), key=self.key.__getitem__, reverse=True)
+        if self.knot_after:
+            self.untie(order)
+            order.sort(key=lambda k: (bool(self.routes[k]), self.key[k]), reverse=True)
+        for k in order:
             if self.to[k] == FREE:
                 self.push(k, None, FREE)
-        return ZonePlan(self.to, self.evictions)
+        return ZonePlan(self.to, self.evictions, self.new_routes, order)
+
+    def untie(self, order: list[int]) -> None:
+        """Commit routes around the highest stuck robot of the zone, if any."""
+        zone, owner, m = self.zone, self.owner, self.members
+        for k in order:
+            s = m[k]
+            if not self.routes[k] and _due(s.stuck, self.knot_after) and owner[s.cell] == zone:
+                routes = untangle(
+                    k, self.cells, self.dist, order, self.nbr, lambda c: owner[c] == zone
+                )
+                for j, route in routes.items():
+                    self.routes[j] = route
+                    self.new_routes[m[j].robot] = route
+                return
 
     def cleanup(self) -> None:
         for c in self.cells:
@@ -97,8 +134,16 @@ class _Plan:
 
     def ranked(self, k: int) -> list[Cell]:
         """Owned neighbours and the own cell, nearest to the goal first; an
-        eviction into an owned cell goes first and staying last."""
+        eviction into an owned cell goes first and staying last; a robot on a
+        committed route has its next route cell (or, away from its home
+        zone, only its own cell)."""
         here, d, h, zone, owner = self.cells[k], self.dist[k], self.hash[k], self.zone, self.owner
+        route = self.routes[k]
+        if route:
+            step = route[0]
+            if owner[here] == zone and (step == here or (step in self.nbr[here] and owner[step] == zone)):
+                return [step]
+            return [here]
         keyed = [
             (d[u] << 4 | (h >> (4 * i)) & 15, u)
             for i, u in enumerate(self.nbr[here])

@@ -24,6 +24,8 @@ class ZonePlan(NamedTuple):
 
     moves: list[Cell]
     evictions: dict[int, "Eviction"]
+    routes: dict[int, tuple[Cell, ...]] = {}  # knots untied this round, by robot id
+    order: list[int] | None = None  # member indices by priority, if the resolver ranked them
 
 
 class Eviction(NamedTuple):
@@ -46,6 +48,7 @@ class RobotState(NamedTuple):
     waiting: int = 0  # ticks since it was last at its goal or got a new one
     stuck: int = 0  # consecutive ticks it wanted to move and did not
     evict: Eviction | None = None  # asked last round to step into evict.cell
+    route: tuple[Cell, ...] = ()  # committed cells for the next ticks (an untied knot)
 
 
 def target(s: RobotState) -> Cell:
@@ -53,9 +56,14 @@ def target(s: RobotState) -> Cell:
     return s.cell if s.goal == NO_GOAL else s.goal
 
 
+COMMITTED = 1 << 30  # robots on a committed route outrank every other
+
+
 def own_key(s: RobotState) -> Key:
-    """The robot's own rank: (job priority, waiting time, lower id)."""
-    return (s.job_priority, s.waiting, -s.robot, 1, -s.robot)
+    """The robot's own rank: (job priority, waiting time, lower id); robots
+    on a committed route come first."""
+    lead = s.job_priority + (COMMITTED if s.route else 0)
+    return (lead, s.waiting, -s.robot, 1, -s.robot)
 
 
 def priority(s: RobotState) -> Key:
@@ -68,8 +76,9 @@ def priority(s: RobotState) -> Key:
 
 
 def inherited(key: Key, robot: int) -> Key:
-    """The rank a pushed robot inherits: the pusher's, just below it."""
-    return (key[0], key[1], key[2], 0, -robot)
+    """The rank an evicted robot carries into the next round: just below the
+    pusher's rank *then*, when every waiting time has grown by one tick."""
+    return (key[0], key[1] + 1, key[2], 0, -robot)
 
 
 def by_priority(states: list[RobotState]) -> list[int]:

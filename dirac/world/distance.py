@@ -58,9 +58,10 @@ class Distances:
 
     def dist(self, a: Cell, b: Cell) -> int:
         """Shortest-path length from a to b (``unreachable`` if none)."""
+        self.grid.coord(a)  # CellError off the map
         return self.field(b)[a]
 
-    def prefetch(self, goals: Iterable[Cell]) -> None:
+    def prefetch(self, goals: Iterable[Cell], batch: int = 0) -> None:
         for g in sorted(set(goals)):
             self.field(g)
 
@@ -131,7 +132,7 @@ def lower_bound(
     """(sum of costs, makespan) lower bounds: each robot alone on its shortest path."""
     if len(starts) != len(goals):
         raise ValueError(f"{len(starts)} starts but {len(goals)} goals")
-    costs = [distances.field(g)[s] for s, g in zip(starts, goals)]
+    costs = [distances.dist(s, g) for s, g in zip(starts, goals)]
     if any(c == distances.unreachable for c in costs):
         bad = next(i for i, c in enumerate(costs) if c == distances.unreachable)
         raise ValueError(f"robot {bad}: goal {goals[bad]} is unreachable from {starts[bad]}")

@@ -29,7 +29,7 @@ class Grid:
     _neighbors: list[tuple[Cell, ...]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        free = np.ascontiguousarray(self.free, dtype=bool)
+        free = np.array(self.free, dtype=bool, copy=True, order="C")  # ours: read-only
         if free.ndim != 2 or free.shape[0] < 1 or free.shape[1] < 1:
             raise ValueError(f"grid must be a non-empty 2-D array, got shape {free.shape}")
         free.setflags(write=False)

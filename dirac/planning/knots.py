@@ -1,0 +1,152 @@
+"""Deadlock resolution: untie a knot of robots with a short joint plan.
+
+PIBT looks one step ahead. In 1-wide aisles and connectors a few robots can
+shuttle for ever: a robot parked on its goal must step aside and come back
+for another to pass, and no one-step rule (nor the paper's force ramping)
+finds that. When a robot has been stuck for a while, its zone searches the
+joint moves of the few robots around it:
+
+* window: the zone's own free cells within ``radius`` steps of the stuck
+  robot, minus cells of robots left out (they stay put);
+* the robots: the stuck one and its nearest neighbours in the window (at
+  most ``cap``);
+* breadth-first search over their joint configurations, one robot stepping
+  into a free cell at a time, for the configuration where the stuck robot
+  stands closest to its goal (the shallowest such) while no other robot is
+  farther from its own than it started; bounded by ``max_nodes``
+  configurations, and within its window complete;
+* the sequence is then compressed into parallel ticks (robots step together
+  into cells that are empty at the start of the tick), so it has no swaps,
+  no rings, and no following inside the knot.
+
+The routes are committed: the robots carry them in their state and every
+zone gives them their next route cell before anyone else (see pibt.py), so
+the knot unties over the next ticks. Only cells the zone owns are used, so
+no other zone has to agree. Pure and deterministic: every member computes
+the same routes from the same snapshot.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Callable, Iterator, Sequence
+
+from ..world.grid import Cell
+
+Route = tuple[Cell, ...]  # cells at the ends of the next ticks
+Joint = tuple[Cell, ...]  # one cell per robot of the knot
+
+
+def window(
+    start: Cell, nbr: Sequence[tuple[Cell, ...]], allowed: Callable[[Cell], bool], radius: int
+) -> dict[Cell, int]:
+    """Allowed cells within ``radius`` steps of ``start`` (cell -> steps)."""
+    seen = {start: 0}
+    todo = deque([start])
+    while todo:
+        c = todo.popleft()
+        if seen[c] == radius:
+            continue
+        for u in nbr[c]:
+            if u not in seen and allowed(u):
+                seen[u] = seen[c] + 1
+                todo.append(u)
+    return seen
+
+
+def single_moves(q: Joint, options: Sequence[Sequence[Cell]]) -> Iterator[Joint]:
+    """Configurations one robot's step away from q (into a cell nobody holds)."""
+    held = set(q)
+    for i, opts in enumerate(options):
+        for u in opts:
+            if u not in held:
+                yield q[:i] + (u,) + q[i + 1 :]
+
+
+def compress(path: Sequence[Joint]) -> list[Joint]:
+    """Merge consecutive single steps into parallel ticks where that is safe:
+    a robot moves at most once a tick, never into a cell someone else holds
+    at the end of the tick or leaves on a move merged later, no swaps."""
+    out = [path[0]]
+    i = 1
+    while i < len(path):
+        cur, moved = list(out[-1]), set()
+        start = out[-1]
+        while i < len(path):
+            (k,) = [j for j in range(len(cur)) if path[i][j] != path[i - 1][j]] or [None]
+            if k is None or k in moved or not _merge_ok(start, cur, k, path[i][k]):
+                break
+            cur[k] = path[i][k]
+            moved.add(k)
+            i += 1
+        if not moved:  # cannot happen for single steps; keep progress safe
+            cur = list(path[i])
+            i += 1
+        out.append(tuple(cur))
+    return out
+
+
+def _merge_ok(start: Joint, cur: list[Cell], k: int, to: Cell) -> bool:
+    """Robot k may also step to ``to`` in this tick: the cell is empty at the
+    start of the tick (no following inside a merged tick, hence no rings)."""
+    return to not in start and to not in cur
+
+
+def untangle(
+    center: int,
+    cells: Sequence[Cell],
+    dist: Sequence[Sequence[int]],
+    order: Sequence[int],
+    nbr: Sequence[tuple[Cell, ...]],
+    allowed: Callable[[Cell], bool],
+    radius: int = 4,
+    cap: int = 4,
+    max_nodes: int = 2000,
+) -> dict[int, Route]:
+    """Routes for the robots around robot ``center`` (indices into
+    ``cells``), or {} when the search finds none.
+
+    ``dist[k]`` is robot k's potential field; ``order`` (highest priority
+    first) is kept for the signature's sake: ties are broken by cell order.
+    """
+    del order
+    area = window(cells[center], nbr, allowed, radius)
+    at = {c: k for k, c in enumerate(cells) if c in area}
+    near = sorted(at.values(), key=lambda k: (area[cells[k]], k))[:cap]
+    robots = [center] + [k for k in near if k != center]
+    for c, k in at.items():
+        if k not in robots:
+            del area[c]  # left out: it stays where it is
+    options_at = {c: (c, *(u for u in nbr[c] if u in area)) for c in area}
+    start = tuple(cells[k] for k in robots)
+    fields = [dist[k] for k in robots]
+    before = [f[c] for f, c in zip(fields, start)]
+    parent: dict[Joint, Joint] = {start: start}
+    best, best_pot = None, before[0]
+    floor = min(fields[0][c] for c in area)  # nothing in the window beats this
+    todo = deque([start])
+    while todo and len(parent) < max_nodes and best_pot > floor:
+        q = todo.popleft()
+        for nq in single_moves(q, [options_at[c] for c in q]):
+            if nq in parent:
+                continue
+            parent[nq] = q
+            todo.append(nq)
+            pot = fields[0][nq[0]]
+            if pot < best_pot and all(f[c] <= b for f, c, b in zip(fields[1:], nq[1:], before[1:])):
+                best, best_pot = nq, pot  # BFS: the shallowest way to each new low
+    return _routes(robots, compress(_unwind(parent, best))) if best is not None else {}
+
+
+def _unwind(parent: dict[Joint, Joint], q: Joint) -> list[Joint]:
+    path = [q]
+    while parent[q] != q:
+        q = parent[q]
+        path.append(q)
+    path.reverse()
+    return path
+
+
+def _routes(robots: Sequence[int], path: Sequence[Joint]) -> dict[int, Route]:
+    """Per robot, its cells after each step of the joint path."""
+    return {k: tuple(q[i] for q in path[1:]) for i, k in enumerate(robots)}
