@@ -50,10 +50,11 @@ class MapfResult:
         return self.lower_bound[1]
 
 
-def trajectory_digest(configs: Sequence[Sequence[int]]) -> str:
-    """SHA-256 of the trajectories: one line per step, cells comma-separated."""
+def trajectory_digest(configs: Sequence[Sequence[int]], *extra: Sequence[int]) -> str:
+    """SHA-256 of the trajectories (one line per step, cells comma-separated),
+    then of any further integer sequences (e.g. job results)."""
     h = hashlib.sha256()
-    for q in configs:
+    for q in (*configs, *extra):
         h.update(",".join(map(str, q)).encode())
         h.update(b"\n")
     return h.hexdigest()

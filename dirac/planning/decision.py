@@ -54,6 +54,17 @@ class PlannerConfig:
     one_way: float = 2.0
     # extra cost of entering a cell where another robot will park (one-shot MAPF)
     goal_penalty: float = 1.0
+    # corridor swaps (pibt): back out ahead of a robot met head-on
+    swap: bool = True
+    # untie knots after this many stuck ticks (pibt; 0: never)
+    knot_after: int = 8
+
+    @classmethod
+    def lifelong(cls, **kw) -> "PlannerConfig":
+        """Defaults measured best for lifelong runs (goals change every few
+        ticks): guidance only — corridor swaps and committed knot routes
+        cost throughput there (bench/lifelong_bench.py shows it)."""
+        return cls(**{"swap": False, "knot_after": 0, "goal_penalty": 0.0, **kw})
 
     def __post_init__(self) -> None:
         if self.resolver not in RESOLVERS:
@@ -71,7 +82,13 @@ def make_resolver(
 ) -> tuple[Resolver, Distances | Guidance]:
     """The resolver, and the potential fields it descends."""
     fields = potentials(grid, distances, config.one_way, goal_cells, config.goal_penalty)
-    return RESOLVERS[config.resolver](grid, zones, fields, seed=config.seed), fields
+    if config.resolver == "pibt":
+        resolver = PibtResolver(
+            grid, zones, fields, seed=config.seed, swap=config.swap, knot_after=config.knot_after
+        )
+    else:
+        resolver = RESOLVERS[config.resolver](grid, zones, fields, seed=config.seed)
+    return resolver, fields
 
 
 class ZoneGrants(NamedTuple):

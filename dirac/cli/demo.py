@@ -1,0 +1,60 @@
+"""The planner on the paper's map: 30 robots with seeded random starts and
+goals on the 30x30 map with 9 zones, solved by DiRAC's default resolver and
+by the paper's force model, checked by the independent validator; prints a
+table and the digest and writes a picture of the run."""
+
+from __future__ import annotations
+
+import argparse
+import random
+import time
+from pathlib import Path
+
+from sim_backend.validator import solution_cost, validate
+
+from ..mapf import solve, trajectory_digest
+from ..planning.decision import PlannerConfig
+from ..viz.paths import render_paths
+from ..world.maps import load_paper_map
+from ..world.zones import ZoneLayout
+
+HELP = "the planner demo on the paper's 30x30 map"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--agents", type=int, default=30, metavar="N", help="robots (default 30)")
+    p.add_argument("--seed", type=int, default=0, help="seed of starts, goals and the planner (default 0)")
+    p.add_argument("--max-steps", type=int, default=300, metavar="K")
+    p.add_argument("--out", default="out", help="folder for the picture (default out/)")
+
+
+def run(args: argparse.Namespace) -> int:
+    grid = load_paper_map()
+    zones = ZoneLayout(grid.height, grid.width, 3, 3, 1)
+    rng = random.Random(args.seed)
+    free = grid.free_cells().tolist()
+    if not 1 <= args.agents <= len(free) // 2:
+        raise ValueError(f"--agents must be between 1 and {len(free) // 2}")
+    starts = rng.sample(free, args.agents)
+    goals = rng.sample(free, args.agents)
+    print(f"DiRAC planner demo: {args.agents} robots on {grid.name} ({grid.height}x{grid.width}), 3x3 zones, seed {args.seed}")
+    print(f"{'resolver':<10} {'solved':>6} {'at goal':>8} {'steps':>6} {'SoC':>6} {'SoC/LB':>7} {'collisions':>10} {'wall s':>7}")
+    best = None
+    ok = True
+    for name in ("pibt", "force"):
+        t0 = time.perf_counter()
+        r = solve(grid, starts, goals, zones, PlannerConfig(resolver=name, seed=args.seed), max_steps=args.max_steps)
+        wall = time.perf_counter() - t0
+        rep = validate(grid.free, r.configs, forbid_rotations=True)
+        cost = solution_cost(r.configs, goals)
+        ok &= rep.ok
+        print(f"{name:<10} {str(r.solved):>6} {cost.at_goal:>8} {r.steps:>6} {cost.soc:>6} {cost.soc / r.lb_soc:>7.3f} {rep.collisions:>10} {wall:>7.2f}")
+        if best is None:
+            best = r
+    assert best is not None
+    png = render_paths(grid, zones, best.configs, goals, Path(args.out) / "demo-planner.png",
+                       f"DiRAC (pibt): {args.agents} robots, {best.steps} steps")
+    print(f"lower bound: SoC {best.lb_soc}, makespan {best.lb_makespan}")
+    print(f"picture: {png}")
+    print(f"digest {trajectory_digest(best.configs)}")
+    return 0 if ok else 1
