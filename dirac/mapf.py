@@ -63,7 +63,8 @@ def trajectory_digest(configs: Sequence[Sequence[int]], *extra: Sequence[int]) -
 class Bookkeeping:
     """What each robot's agent tracks between ticks: waiting time, and the
     stuck counter s = ticks since it last came closer to its goal than ever
-    before (so shuttling back and forth still counts as stuck)."""
+    before (reaching the goal the first time counts; shuttling on and off
+    it, or back and forth, does not)."""
 
     def __init__(self, states: Sequence[RobotState], fields: Distances | Guidance):
         self.fields = FieldMemo(fields)
@@ -74,7 +75,7 @@ class Bookkeeping:
         out = []
         for k, (s, m) in enumerate(zip(states, moves)):
             d = self.fields(s.goal)[m]
-            if d < self.best[k] or m == s.goal:
+            if d < self.best[k]:
                 self.best[k], stuck = d, 0
             else:
                 stuck = s.stuck + 1
@@ -114,6 +115,8 @@ def solve(
     for i, (s, g) in enumerate(zip(starts, goals)):
         if fields.field(g)[s] == fields.unreachable:
             raise ValueError(f"robot {i}: goal {g} is unreachable from {s}")
+    if config.rank_by_distance:  # PIBT's tie-break: the farther robot first
+        states = [s._replace(rank=fields.field(s.goal)[s.cell]) for s in states]
     book = Bookkeeping(states, fields)
     configs: list[Config] = [list(starts)]
     goals = list(goals)

@@ -104,14 +104,6 @@ def test_edge_collision_is_a_deadlock_at_once() -> None:
     assert state_of(1, idx, stuck=0, deadlock_after=2) == (DEADLOCK, 0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "BUG: state_of returns ('none', i) for a ring of >= 3 intents: classify finds no "
-        "pairwise collision, and state_of returns before waits_in_ring is consulted, so "
-        "the ring is never a deadlock (force() has the same early return)"
-    ),
-)
 def test_ring_of_four_intents_is_a_deadlock() -> None:
     idx = _Index([0, 1, 3, 2], [1, 3, 2, 0])
     assert idx.waits_in_ring(0)  # the helper itself sees the ring
@@ -231,10 +223,10 @@ def test_head_on_in_a_corridor_with_a_pocket_still_never_passes() -> None:
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "BUG: four robots on a 2x2 block of an open 3x3 map, each with its goal on the "
-        "next cell clockwise, never move under resolver='force': the ring is never a "
-        "collision or deadlock, every robot proposes its ring step, the grant rule denies "
-        "the ring, for ever (pibt solves it in 18 steps)"
+        "the paper's model: four robots on a 2x2 block, each with its goal on the next "
+        "cell clockwise, are in deadlock, but force ramping P^s pushes each harder along "
+        "the ring, the random side step never outweighs it, and the grant rule denies the "
+        "ring, for ever (pibt solves it in 18 steps)"
     ),
 )
 def test_rotation_ring_in_the_open_is_broken_by_force_ramping() -> None:

@@ -58,6 +58,10 @@ class PlannerConfig:
     swap: bool = True
     # untie knots after this many stuck ticks (pibt; 0: never)
     knot_after: int = 8
+    # how many times the window of a knot that resists grows (one cell, one robot each)
+    knot_grow: int = 3
+    # one-shot MAPF: among equal waiting times, the robot farther from its goal first
+    rank_by_distance: bool = True
 
     @classmethod
     def lifelong(cls, **kw) -> "PlannerConfig":
@@ -67,6 +71,8 @@ class PlannerConfig:
         return cls(**{"swap": False, "knot_after": 0, "goal_penalty": 0.0, **kw})
 
     def __post_init__(self) -> None:
+        if self.knot_after < 0 or self.knot_grow < 0:
+            raise ValueError("knot_after and knot_grow must be >= 0")
         if self.resolver not in RESOLVERS:
             raise ValueError(
                 f"unknown resolver {self.resolver!r}; choose from {', '.join(sorted(RESOLVERS))}"
@@ -84,7 +90,8 @@ def make_resolver(
     fields = potentials(grid, distances, config.one_way, goal_cells, config.goal_penalty)
     if config.resolver == "pibt":
         resolver = PibtResolver(
-            grid, zones, fields, seed=config.seed, swap=config.swap, knot_after=config.knot_after
+            grid, zones, fields, seed=config.seed, swap=config.swap,
+            knot_after=config.knot_after, knot_grow=config.knot_grow,
         )
     else:
         resolver = RESOLVERS[config.resolver](grid, zones, fields, seed=config.seed)

@@ -80,6 +80,10 @@ class _Index:
                 out.append((STATIC, j))
         return out
 
+    def ring_partner(self, i: int) -> int | None:
+        """The robot whose cell i wants, if i waits in a ring of them."""
+        return self.at.get(self.intents[i]) if self.waits_in_ring(i) else None
+
     def waits_in_ring(self, i: int) -> bool:
         """Deadlock from intents and cells alone: i wants the cell of a robot
         that wants the cell of ... a robot that wants i's cell."""
@@ -100,7 +104,8 @@ def state_of(i: int, index: _Index, stuck: int, deadlock_after: int) -> tuple[st
     """The paper's interaction state of robot i and the robot it is against."""
     conflicts = index.classify(i)
     if not conflicts:
-        return (NONE, i)
+        ring = index.ring_partner(i)
+        return (DEADLOCK, ring) if ring is not None else (NONE, i)
     kind, j = conflicts[0]
     if kind != WAIT and (stuck >= deadlock_after or index.waits_in_ring(i)):
         return (DEADLOCK, j)
@@ -165,11 +170,14 @@ class ForceResolver:
         here, intents = index.cells[i], index.intents
         conflicts = index.classify(i)
         if not conflicts:
-            return self.scaled(self.disp(here, intents[i]), self.f)
+            ring = index.ring_partner(i)  # no pairwise collision, but a ring: deadlock
+            if ring is None:
+                return self.scaled(self.disp(here, intents[i]), self.f)
+            conflicts = [(DEADLOCK, ring)]
         kind, j = min(conflicts, key=lambda kj: rank[kj[1]])
         if kind == WAIT:
             return (0.0, 0.0)
-        deadlock = s.stuck >= self.deadlock_after or index.waits_in_ring(i)
+        deadlock = kind == DEADLOCK or s.stuck >= self.deadlock_after or index.waits_in_ring(i)
         toward = self.disp(here, intents[j])
         side = self.safe_vector(here, s.robot, taken, tick)
         push = power[i] ** max(s.stuck, 1) if deadlock else power[i]

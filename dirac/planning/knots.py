@@ -10,11 +10,12 @@ joint moves of the few robots around it:
   robot, minus cells of robots left out (they stay put);
 * the robots: the stuck one and its nearest neighbours in the window (at
   most ``cap``);
-* breadth-first search over their joint configurations, one robot stepping
-  into a free cell at a time, for the configuration where the stuck robot
-  stands closest to its goal (the shallowest such) while no other robot is
-  farther from its own than it started; bounded by ``max_nodes``
-  configurations, and within its window complete;
+* weighted best-first search over their joint configurations, one robot
+  stepping into a free cell at a time (cost: the steps so far, plus twice
+  the stuck robot's potential, plus how far the others are pushed from
+  theirs), for the configuration where the stuck robot stands closest to
+  its goal while no other robot is farther from its own than it started;
+  bounded by ``max_nodes`` configurations, and within its window complete;
 * the sequence is then compressed into parallel ticks (robots step together
   into cells that are empty at the start of the tick), so it has no swaps,
   no rings, and no following inside the knot.
@@ -28,6 +29,7 @@ the same routes from the same snapshot.
 
 from __future__ import annotations
 
+import heapq
 from collections import deque
 from typing import Callable, Iterator, Sequence
 
@@ -121,21 +123,47 @@ def untangle(
     start = tuple(cells[k] for k in robots)
     fields = [dist[k] for k in robots]
     before = [f[c] for f, c in zip(fields, start)]
+    return _search(start, fields, before, options_at, max_nodes, robots)
+
+
+def _search(
+    start: Joint,
+    fields: Sequence[Sequence[int]],
+    before: Sequence[int],
+    options_at: dict[Cell, tuple[Cell, ...]],
+    max_nodes: int,
+    robots: Sequence[int],
+) -> dict[int, Route]:
+    """Weighted best-first search over joint configurations: depth plus twice
+    the stuck robot's potential plus what the others have been displaced."""
+    def score(q: Joint) -> int:
+        return 2 * fields[0][q[0]] + sum(
+            max(0, f[c] - b) for f, c, b in zip(fields[1:], q[1:], before[1:])
+        )
+
+    unit = _step_cost(fields[0], start[0], options_at[start[0]])
+    floor = min(fields[0][c] for c in options_at)  # nothing in the window beats this
     parent: dict[Joint, Joint] = {start: start}
-    best, best_pot = None, before[0]
-    floor = min(fields[0][c] for c in area)  # nothing in the window beats this
-    todo = deque([start])
-    while todo and len(parent) < max_nodes and best_pot > floor:
-        q = todo.popleft()
+    depth = {start: 0}
+    best, best_key = None, (before[0], 0)
+    todo = [(score(start), 0, start)]
+    while todo and len(parent) < max_nodes and best_key[0] > floor:
+        _, _, q = heapq.heappop(todo)
         for nq in single_moves(q, [options_at[c] for c in q]):
             if nq in parent:
                 continue
-            parent[nq] = q
-            todo.append(nq)
-            pot = fields[0][nq[0]]
-            if pot < best_pot and all(f[c] <= b for f, c, b in zip(fields[1:], nq[1:], before[1:])):
-                best, best_pot = nq, pot  # BFS: the shallowest way to each new low
+            parent[nq], depth[nq] = q, depth[q] + 1
+            key = (fields[0][nq[0]], depth[nq])
+            if key < best_key and all(f[c] <= b for f, c, b in zip(fields[1:], nq[1:], before[1:])):
+                best, best_key = nq, key  # the stuck robot as far on as it gets
+            heapq.heappush(todo, (unit * depth[nq] + score(nq), len(parent), nq))
     return _routes(robots, compress(_unwind(parent, best))) if best is not None else {}
+
+
+def _step_cost(field: Sequence[int], cell: Cell, options: Sequence[Cell]) -> int:
+    """What one step costs in the field's units (potentials may be scaled)."""
+    steps = [abs(field[u] - field[cell]) for u in options if u != cell]
+    return max(1, min(steps, default=1))
 
 
 def _unwind(parent: dict[Joint, Joint], q: Joint) -> list[Joint]:
@@ -148,5 +176,13 @@ def _unwind(parent: dict[Joint, Joint], q: Joint) -> list[Joint]:
 
 
 def _routes(robots: Sequence[int], path: Sequence[Joint]) -> dict[int, Route]:
-    """Per robot, its cells after each step of the joint path."""
-    return {k: tuple(q[i] for q in path[1:]) for i, k in enumerate(robots)}
+    """Per robot that moves, its cells after each tick up to its last move
+    (a robot the plan only keeps in place is not committed: PIBT and the
+    committed robots' priority keep it out of the way)."""
+    out = {}
+    for i, k in enumerate(robots):
+        cells = [q[i] for q in path]
+        last = max((t for t in range(1, len(cells)) if cells[t] != cells[t - 1]), default=0)
+        if last:
+            out[k] = tuple(cells[1 : last + 1])
+    return out

@@ -49,6 +49,7 @@ class PibtResolver:
         seed: int = 0,
         swap: bool = True,
         knot_after: int = 8,
+        knot_grow: int = 3,
     ) -> None:
         self.nbr = grid.neighbor_table
         self.owner = zones.owner_table
@@ -56,6 +57,7 @@ class PibtResolver:
         self.seed = seed
         self.swap = swap
         self.knot_after = knot_after  # stuck ticks before a knot is untied (0: never)
+        self.knot_grow = knot_grow  # how many times a resisting knot's window grows
         # scratch, cleaned after every decision: who stands / will stand where
         self._now = [FREE] * grid.size
         self._next = [FREE] * grid.size
@@ -71,11 +73,11 @@ class PibtResolver:
             plan.cleanup()
 
 
-def _due(stuck: int, after: int) -> bool:
-    """Try to untie at ``after``, 2, 4, 8... times ``after`` stuck ticks: a knot
-    that cannot be untied now is not searched again every tick."""
+def _attempt(stuck: int, after: int) -> int:
+    """Which untying attempt is due now (1, 2, 3...), or 0: one every
+    ``after`` stuck ticks, each searching a wider knot (see ``untie``)."""
     n, r = divmod(stuck, after)
-    return stuck > 0 and r == 0 and n & (n - 1) == 0
+    return n if stuck > 0 and r == 0 else 0
 
 
 class _Plan:
@@ -92,7 +94,7 @@ class _Plan:
         self.key = [priority(m) for m in members]
         self.to: list[Cell] = [FREE] * len(members)
         self.evictions: dict[int, Eviction] = {}
-        self.knot_after = r.knot_after
+        self.knot_after, self.knot_grow = r.knot_after, r.knot_grow
         self.routes = [m.route for m in members]  # committed: carried, or untied now
         self.new_routes: dict[int, tuple[Cell, ...]] = {}
 
@@ -116,9 +118,12 @@ class _Plan:
         zone, owner, m = self.zone, self.owner, self.members
         for k in order:
             s = m[k]
-            if not self.routes[k] and _due(s.stuck, self.knot_after) and owner[s.cell] == zone:
+            attempt = 0 if self.routes[k] else _attempt(s.stuck, self.knot_after)
+            if attempt and owner[s.cell] == zone and s.cell != self.goals[k]:
+                grow = min(attempt, self.knot_grow + 1) - 1  # a knot that resists is searched wider
                 routes = untangle(
-                    k, self.cells, self.dist, order, self.nbr, lambda c: owner[c] == zone
+                    k, self.cells, self.dist, order, self.nbr, lambda c: owner[c] == zone,
+                    radius=4 + grow, cap=4 + grow, max_nodes=2000 * (1 + grow),
                 )
                 for j, route in routes.items():
                     self.routes[j] = route
@@ -144,12 +149,14 @@ class _Plan:
             if owner[here] == zone and (step == here or (step in self.nbr[here] and owner[step] == zone)):
                 return [step]
             return [here]
+        now = self.now
+        # nearest first; among equals a free cell before one whose robot must be pushed
         keyed = [
-            (d[u] << 4 | (h >> (4 * i)) & 15, u)
+            (d[u] << 5 | (now[u] != FREE) << 4 | (h >> (4 * i)) & 15, u)
             for i, u in enumerate(self.nbr[here])
             if owner[u] == zone
         ]
-        keyed.append((d[here] << 4 | (h >> 16) & 15, here))
+        keyed.append((d[here] << 5 | (h >> 16) & 15, here))
         keyed.sort()
         out = [u for _, u in keyed]
         ev = self.members[k].evict

@@ -15,7 +15,7 @@ NO_GOAL = -1
 _MASK = (1 << 64) - 1
 
 
-Key = tuple[int, int, int, int, int]
+Key = tuple[int, int, int, int, int, int]
 
 
 class ZonePlan(NamedTuple):
@@ -49,6 +49,7 @@ class RobotState(NamedTuple):
     stuck: int = 0  # consecutive ticks it wanted to move and did not
     evict: Eviction | None = None  # asked last round to step into evict.cell
     route: tuple[Cell, ...] = ()  # committed cells for the next ticks (an untied knot)
+    rank: int = 0  # static tie-break before the id (one-shot MAPF: distance at the start)
 
 
 def target(s: RobotState) -> Cell:
@@ -60,10 +61,10 @@ COMMITTED = 1 << 30  # robots on a committed route outrank every other
 
 
 def own_key(s: RobotState) -> Key:
-    """The robot's own rank: (job priority, waiting time, lower id); robots
-    on a committed route come first."""
+    """The robot's own rank: (job priority, waiting time, static rank, lower
+    id); robots on a committed route come first."""
     lead = s.job_priority + (COMMITTED if s.route else 0)
-    return (lead, s.waiting, -s.robot, 1, -s.robot)
+    return (lead, s.waiting, s.rank, -s.robot, 1, -s.robot)
 
 
 def priority(s: RobotState) -> Key:
@@ -78,7 +79,7 @@ def priority(s: RobotState) -> Key:
 def inherited(key: Key, robot: int) -> Key:
     """The rank an evicted robot carries into the next round: just below the
     pusher's rank *then*, when every waiting time has grown by one tick."""
-    return (key[0], key[1] + 1, key[2], 0, -robot)
+    return (key[0], key[1] + 1, key[2], key[3], 0, -robot)
 
 
 def by_priority(states: list[RobotState]) -> list[int]:
