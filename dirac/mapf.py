@@ -72,18 +72,22 @@ class Bookkeeping:
 
     def advance(self, states: Sequence[RobotState], tick: Tick) -> list[RobotState]:
         moves, evictions, routes = tick
+        fields, best = self.fields, self.best
         out = []
         for k, (s, m) in enumerate(zip(states, moves)):
-            d = self.fields(s.goal)[m]
-            if d < self.best[k]:
-                self.best[k], stuck = d, 0
+            d = fields(s.goal)[m]
+            if d < best[k]:
+                best[k], stuck = d, 0
             else:
                 stuck = s.stuck + 1
-            waiting = 0 if m == s.goal else s.waiting + 1
-            ev = evictions.get(s.robot) if m == s.cell else None  # dropped once it moved
-            route = routes.get(s.robot, s.route)
-            route = route[1:] if route and route[0] == m else ()  # off its route: dropped
-            out.append(s._replace(cell=m, waiting=waiting, stuck=stuck, evict=ev, route=route))
+            ev = evictions.get(s.robot) if m == s.cell and evictions else None  # dropped once it moved
+            route = routes.get(s.robot, s.route) if routes else s.route
+            if route:
+                route = route[1:] if route[0] == m else ()  # off its route: dropped
+            out.append(RobotState(
+                s.robot, m, s.goal, s.job_priority, 0 if m == s.goal else s.waiting + 1,
+                stuck, ev, route, s.rank,
+            ))
         return out
 
 

@@ -185,7 +185,7 @@ def test_window_counts_steps_and_respects_allowed() -> None:
 
 def test_single_moves_step_one_robot_into_a_free_cell() -> None:
     got = set(single_moves((0, 1), [(0, 1, 3), (1, 0, 2)]))
-    assert got == {(3, 1), (0, 2)}
+    assert got == {(0, 3, (3, 1)), (1, 2, (0, 2))}  # (robot, its new cell, configuration)
 
 
 # -- compress ------------------------------------------------------------------

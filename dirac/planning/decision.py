@@ -57,9 +57,9 @@ class PlannerConfig:
     # corridor swaps (pibt): back out ahead of a robot met head-on
     swap: bool = True
     # untie knots after this many stuck ticks (pibt; 0: never)
-    knot_after: int = 8
+    knot_after: int = 24
     # how many times the window of a knot that resists grows (one cell, one robot each)
-    knot_grow: int = 3
+    knot_grow: int = 1
     # one-shot MAPF: among equal waiting times, the robot farther from its goal first
     rank_by_distance: bool = True
 

@@ -43,7 +43,7 @@ from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
 from .guidance import FieldMemo
-from .state import RobotState, ZonePlan, by_priority, mix, target
+from .state import RobotState, ZonePlan, by_priority, mix, target, tie_hash
 
 Vec = tuple[float, float]
 
@@ -136,7 +136,7 @@ class ForceResolver:
         d = self.fields(target(s))
         if d[s.cell] == 0:
             return s.cell
-        h = mix(self.seed, tick, s.robot)
+        h = tie_hash(self.seed, tick, s.robot)
         options = [(d[u], (h >> (4 * k)) & 15, u) for k, u in enumerate(self.nbr[s.cell])]
         best = min(options, default=(d[s.cell], 0, s.cell))
         return best[2] if best[0] < d[s.cell] else s.cell

@@ -56,13 +56,14 @@ def window(
     return seen
 
 
-def single_moves(q: Joint, options: Sequence[Sequence[Cell]]) -> Iterator[Joint]:
-    """Configurations one robot's step away from q (into a cell nobody holds)."""
+def single_moves(q: Joint, options: Sequence[Sequence[Cell]]) -> Iterator[tuple[int, Cell, Joint]]:
+    """(robot, its new cell, configuration) one robot's step away from q,
+    into a cell nobody holds."""
     held = set(q)
     for i, opts in enumerate(options):
         for u in opts:
             if u not in held:
-                yield q[:i] + (u,) + q[i + 1 :]
+                yield i, u, q[:i] + (u,) + q[i + 1 :]
 
 
 def compress(path: Sequence[Joint]) -> list[Joint]:
@@ -135,28 +136,33 @@ def _search(
     robots: Sequence[int],
 ) -> dict[int, Route]:
     """Weighted best-first search over joint configurations: depth plus twice
-    the stuck robot's potential plus what the others have been displaced."""
-    def score(q: Joint) -> int:
-        return 2 * fields[0][q[0]] + sum(
-            max(0, f[c] - b) for f, c, b in zip(fields[1:], q[1:], before[1:])
-        )
+    the stuck robot's potential plus what the others have been displaced.
+    One robot moves per edge, so a child's score and its count of displaced
+    robots follow from its parent's in O(1)."""
+    def excess(i: int, c: Cell) -> int:
+        return max(0, fields[i][c] - before[i])
 
     unit = _step_cost(fields[0], start[0], options_at[start[0]])
     floor = min(fields[0][c] for c in options_at)  # nothing in the window beats this
     parent: dict[Joint, Joint] = {start: start}
-    depth = {start: 0}
     best, best_key = None, (before[0], 0)
-    todo = [(score(start), 0, start)]
+    todo = [(2 * before[0], 0, start, 2 * before[0], 0, 0)]  # f, tiebreak, q, score, displaced, depth
     while todo and len(parent) < max_nodes and best_key[0] > floor:
-        _, _, q = heapq.heappop(todo)
-        for nq in single_moves(q, [options_at[c] for c in q]):
+        _, _, q, score, displaced, depth = heapq.heappop(todo)
+        for i, u, nq in single_moves(q, [options_at[c] for c in q]):
             if nq in parent:
                 continue
-            parent[nq], depth[nq] = q, depth[q] + 1
-            key = (fields[0][nq[0]], depth[nq])
-            if key < best_key and all(f[c] <= b for f, c, b in zip(fields[1:], nq[1:], before[1:])):
+            parent[nq] = q
+            c = q[i]
+            if i == 0:
+                nscore, ndisp = score + 2 * (fields[0][u] - fields[0][c]), displaced
+            else:
+                old, new = excess(i, c), excess(i, u)
+                nscore, ndisp = score + new - old, displaced + (new > 0) - (old > 0)
+            key = (fields[0][nq[0]], depth + 1)
+            if ndisp == 0 and key < best_key:
                 best, best_key = nq, key  # the stuck robot as far on as it gets
-            heapq.heappush(todo, (unit * depth[nq] + score(nq), len(parent), nq))
+            heapq.heappush(todo, (unit * (depth + 1) + nscore, len(parent), nq, nscore, ndisp, depth + 1))
     return _routes(robots, compress(_unwind(parent, best))) if best is not None else {}
 
 

@@ -31,7 +31,7 @@ from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
 from .guidance import FieldMemo
 from .knots import untangle
-from .state import Eviction, Key, RobotState, ZonePlan, inherited, mix, priority, target
+from .state import Eviction, Key, RobotState, ZonePlan, inherited, priority, target, tie_hash
 
 FREE = -1  # no robot in a cell / no decision yet
 
@@ -48,8 +48,8 @@ class PibtResolver:
         distances: Distances,
         seed: int = 0,
         swap: bool = True,
-        knot_after: int = 8,
-        knot_grow: int = 3,
+        knot_after: int = 24,
+        knot_grow: int = 1,
     ) -> None:
         self.nbr = grid.neighbor_table
         self.owner = zones.owner_table
@@ -61,6 +61,12 @@ class PibtResolver:
         # scratch, cleaned after every decision: who stands / will stand where
         self._now = [FREE] * grid.size
         self._next = [FREE] * grid.size
+        self._owned: dict[ZoneId, dict[Cell, tuple[tuple[int, Cell], ...]]] = {}
+
+    def owned_neighbors(self, zone: ZoneId) -> dict[Cell, tuple[tuple[int, Cell], ...]]:
+        """cell -> its neighbours the zone owns, each with its index in the
+        full neighbour tuple (the tie-break uses it), filled lazily."""
+        return self._owned.setdefault(zone, {})
 
     def decide(self, zone: ZoneId, members: Sequence[RobotState], tick: int) -> ZonePlan:
         """Next cell of every member (its own cell when it waits), and the
@@ -85,12 +91,14 @@ class _Plan:
 
     def __init__(self, r: PibtResolver, zone: ZoneId, members: list[RobotState], tick: int):
         self.nbr, self.owner, self.zone, self.swap = r.nbr, r.owner, zone, r.swap
+        self.owned = r.owned_neighbors(zone)
         self.now, self.next = r._now, r._next
         self.members = members
         self.cells = [m.cell for m in members]
         self.goals = [target(m) for m in members]
         self.dist = [r.fields(g) for g in self.goals]
-        self.hash = [mix(r.seed, tick, m.robot) for m in members]
+        seed = r.seed
+        self.hash = [tie_hash(seed, tick, m.robot) for m in members]
         self.key = [priority(m) for m in members]
         self.to: list[Cell] = [FREE] * len(members)
         self.evictions: dict[int, Eviction] = {}
@@ -137,7 +145,7 @@ class _Plan:
             if c != FREE:
                 self.next[c] = FREE
 
-    def ranked(self, k: int) -> list[Cell]:
+    def ranked(self, k: int, pusher: int = FREE) -> list[Cell]:
         """Owned neighbours and the own cell, nearest to the goal first; an
         eviction into an owned cell goes first and staying last; a robot on a
         committed route has its next route cell (or, away from its home
@@ -150,13 +158,20 @@ class _Plan:
                 return [step]
             return [here]
         now = self.now
-        # nearest first; among equals a free cell before one whose robot must be pushed
-        keyed = [
-            (d[u] << 5 | (now[u] != FREE) << 4 | (h >> (4 * i)) & 15, u)
-            for i, u in enumerate(self.nbr[here])
-            if owner[u] == zone
-        ]
-        keyed.append((d[here] << 5 | (h >> 16) & 15, here))
+        owned = self.owned.get(here)
+        if owned is None:
+            owned = self.owned[here] = tuple(
+                (i, u) for i, u in enumerate(self.nbr[here]) if owner[u] == zone
+            )
+        # nearest first; among equals a free cell before one whose robot must be
+        # pushed; a pushed robot, among equals, out of its pusher's way first
+        if pusher == FREE:
+            keyed = [(d[u] << 5 | (now[u] != FREE) << 4 | (h >> (4 * i)) & 15, u) for i, u in owned]
+            keyed.append((d[here] << 5 | (h >> 16) & 15, here))
+        else:
+            dp = self.dist[pusher]
+            keyed = [((d[u], -dp[u], now[u] != FREE, (h >> (4 * i)) & 15), u) for i, u in owned]
+            keyed.append(((d[here], -dp[here], False, (h >> 16) & 15), here))
         keyed.sort()
         out = [u for _, u in keyed]
         ev = self.members[k].evict
@@ -176,12 +191,12 @@ class _Plan:
         ]
         return min(outside)[1] if outside else FREE
 
-    def push(self, k: int, root: Key | None, pusher_cell: Cell) -> bool:
+    def push(self, k: int, root: Key | None, pusher_cell: Cell, pusher: int = FREE) -> bool:
         """Decide robot k's next cell; False if it had to stay. ``root`` is
         the rank of the robot whose push reached k (None if k decides on its
-        own), coming from ``pusher_cell``."""
+        own); ``pusher`` comes from ``pusher_cell``."""
         here, to, now, nxt = self.cells[k], self.to, self.now, self.next
-        choices = self.ranked(k)
+        choices = self.ranked(k, pusher)
         # a swap backs k out; with no owned cell to back into it would only stall
         can_back_out = self.swap and choices[-1] != here
         partner = self.swap_partner(k, choices[0]) if can_back_out else FREE
@@ -198,7 +213,7 @@ class _Plan:
                 if tj != FREE and self.closes_cycle(k, u):
                     continue
             nxt[u], to[k] = k, u
-            if j != FREE and j != k and to[j] == FREE and not self.push(j, root or self.key[k], here):
+            if j != FREE and j != k and to[j] == FREE and not self.push(j, root or self.key[k], here, k):
                 continue
             if partner != FREE and rank == 0:
                 self.pull(k, partner)

@@ -87,6 +87,15 @@ def by_priority(states: list[RobotState]) -> list[int]:
     return sorted(range(len(states)), key=lambda k: priority(states[k]), reverse=True)
 
 
+def tie_hash(seed: int, tick: int, robot: int) -> int:
+    """The per-robot, per-tick tie-break word: one multiply-xorshift round of
+    a linear combination (cheaper than ``mix``; its low 20 bits are what the
+    resolvers use, and they are well mixed)."""
+    h = (seed * 0x9E3779B97F4A7C15 + tick * 0xC2B2AE3D27D4EB4F + robot * 0x165667B19E3779F9) & _MASK
+    h = (h ^ (h >> 31)) * 0xBF58476D1CE4E5B9 & _MASK
+    return h ^ (h >> 29)
+
+
 def mix(*words: int) -> int:
     """A 64-bit hash of integers (splitmix64 chained): the seeded generator
     keyed by (seed, robot, tick) that DESIGN §2 asks for, cheap enough to
