@@ -326,7 +326,22 @@ class BarPanel:
     log: bool = False
 
 
-def write_png(path: Path, panels: Sequence[BarPanel], title: str = "") -> None:
+@dataclass(frozen=True)
+class LinePanel:
+    """Lines over a shared x axis, e.g. a cumulative count over time.
+
+    ``series`` maps a legend label to (xs, ys); the labels in ``dashed`` are
+    drawn as thin dashed lines (reference figures rather than measurements).
+    """
+
+    title: str
+    xlabel: str
+    ylabel: str
+    series: Mapping[str, tuple[Sequence[float], Sequence[float]]]
+    dashed: Sequence[str] = ()
+
+
+def write_png(path: Path, panels: Sequence[BarPanel | LinePanel], title: str = "") -> None:
     """Stack the panels in one PNG (matplotlib's Agg backend, no display needed)."""
     import matplotlib
 
@@ -336,7 +351,10 @@ def write_png(path: Path, panels: Sequence[BarPanel], title: str = "") -> None:
     fig, axes = plt.subplots(len(panels), 1, figsize=(13, 4.2 * len(panels)), squeeze=False)
     colors = _series_colors(panels, plt.rcParams["axes.prop_cycle"].by_key()["color"])
     for ax, panel in zip(axes[:, 0], panels):
-        _draw_bars(ax, panel, colors)
+        if isinstance(panel, LinePanel):
+            _draw_lines(ax, panel, colors)
+        else:
+            _draw_bars(ax, panel, colors)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
@@ -345,7 +363,7 @@ def write_png(path: Path, panels: Sequence[BarPanel], title: str = "") -> None:
     plt.close(fig)
 
 
-def _series_colors(panels: Sequence[BarPanel], palette: Sequence[str]) -> dict[str, str]:
+def _series_colors(panels: Sequence[BarPanel | LinePanel], palette: Sequence[str]) -> dict[str, str]:
     """One colour per series label, the same in every panel."""
     labels = list(dict.fromkeys(label for p in panels for label in p.series))
     return {label: palette[i % len(palette)] for i, label in enumerate(labels)}
@@ -380,3 +398,15 @@ def _draw_targets(ax: Any, panel: BarPanel) -> None:
     for g, t in marked:
         ax.hlines(t, g - 0.45, g + 0.45, colors="red", linestyles="--", linewidth=1.2)
     ax.plot([g for g, _ in marked], [t for _, t in marked], "rv", markersize=7, label=panel.target_label)
+
+
+def _draw_lines(ax: Any, panel: LinePanel, colors: Mapping[str, str]) -> None:
+    for label, (xs, ys) in panel.series.items():
+        dashed = label in panel.dashed
+        ax.plot(xs, ys, label=label, color=colors.get(label),
+                linestyle="--" if dashed else "-", linewidth=1.0 if dashed else 1.8)
+    ax.set_xlabel(panel.xlabel)
+    ax.set_ylabel(panel.ylabel)
+    ax.set_title(panel.title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)

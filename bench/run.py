@@ -15,7 +15,7 @@ from typing import Sequence
 
 BENCHMARKS: tuple[str, ...] = (
     "mapf_bench",
-    # "lifelong_bench",
+    "lifelong_bench",
 )
 
 
