@@ -34,6 +34,7 @@ from collections import deque
 from typing import Callable, Iterator, Sequence
 
 from ..world.grid import Cell
+from .lacam import local_goals, solve_window, window_distances
 
 Route = tuple[Cell, ...]  # cells at the ends of the next ticks
 Joint = tuple[Cell, ...]  # one cell per robot of the knot
@@ -192,3 +193,54 @@ def _routes(robots: Sequence[int], path: Sequence[Joint]) -> dict[int, Route]:
         if last:
             out[k] = tuple(cells[1 : last + 1])
     return out
+
+
+# -- knots that resist: a local LaCAM --------------------------------------------
+
+
+def untangle_search(
+    center: int,
+    cells: Sequence[Cell],
+    dist: Sequence[Sequence[int]],
+    order: Sequence[int],
+    nbr: Sequence[tuple[Cell, ...]],
+    allowed: Callable[[Cell], bool],
+    radius: int = 8,
+    cap: int = 24,
+    max_nodes: int = 2000,
+) -> dict[int, Route]:
+    """Routes from a complete search (lacam.py) over the window's robots
+    toward local goals: the stuck robot to the window cell nearest its goal,
+    every other robot to a cell no farther from its own than where it stands."""
+    area = window(cells[center], nbr, allowed, radius)
+    at = {c: k for k, c in enumerate(cells) if c in area}
+    near = sorted(at.values(), key=lambda k: (area[cells[k]], k))[:cap]
+    chosen = set(near) | {center}
+    for c, k in at.items():
+        if k not in chosen:
+            del area[c]
+    rank = {k: r for r, k in enumerate(order)}
+    robots = [center] + sorted((k for k in chosen if k != center), key=rank.__getitem__)
+    goals = local_goals(robots, cells, dist, sorted(area))
+    if goals is None or dist[center][goals[0]] >= dist[center][cells[center]]:
+        return {}
+    if sum(dist[k][g] for k, g in zip(robots, goals)) >= sum(dist[k][cells[k]] for k in robots):
+        return {}  # no net progress: it would only shuffle the knot
+    options = {c: (c, *(u for u in nbr[c] if u in area)) for c in area}
+    far = len(area) + 1
+    steer = []
+    for g in goals:
+        d = window_distances(g, options)
+        steer.append(_Dense(d, far))
+    path = solve_window(tuple(cells[k] for k in robots), goals, steer, options, max_nodes)
+    return _routes(robots, path) if path else {}
+
+
+class _Dense:
+    """dict-backed distances read like a field (cut-off cells: ``far``)."""
+
+    def __init__(self, d: dict[Cell, int], far: int) -> None:
+        self.d, self.far = d, far
+
+    def __getitem__(self, c: Cell) -> int:
+        return self.d.get(c, self.far)

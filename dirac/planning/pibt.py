@@ -30,7 +30,7 @@ from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
 from .guidance import FieldMemo
-from .knots import untangle
+from .knots import untangle, untangle_search
 from .state import Eviction, Key, RobotState, ZonePlan, inherited, priority, target, tie_hash
 
 FREE = -1  # no robot in a cell / no decision yet
@@ -129,10 +129,16 @@ class _Plan:
             attempt = 0 if self.routes[k] else _attempt(s.stuck, self.knot_after)
             if attempt and owner[s.cell] == zone and s.cell != self.goals[k]:
                 grow = min(attempt, self.knot_grow + 1) - 1  # a knot that resists is searched wider
-                routes = untangle(
-                    k, self.cells, self.dist, order, self.nbr, lambda c: owner[c] == zone,
-                    radius=4 + grow, cap=4 + grow, max_nodes=2000 * (1 + grow),
-                )
+                allowed = lambda c: owner[c] == zone  # noqa: E731
+                if attempt <= self.knot_grow + 1:
+                    routes = untangle(
+                        k, self.cells, self.dist, order, self.nbr, allowed,
+                        radius=4 + grow, cap=4 + grow, max_nodes=2000 * (1 + grow),
+                    )
+                else:  # still stuck: a complete search over the whole neighbourhood
+                    routes = untangle_search(k, self.cells, self.dist, order, self.nbr, allowed)
+                    if not routes:
+                        routes = untangle(k, self.cells, self.dist, order, self.nbr, allowed)
                 for j, route in routes.items():
                     self.routes[j] = route
                     self.new_routes[m[j].robot] = route
@@ -197,8 +203,9 @@ class _Plan:
         own); ``pusher`` comes from ``pusher_cell``."""
         here, to, now, nxt = self.cells[k], self.to, self.now, self.next
         choices = self.ranked(k, pusher)
-        # a swap backs k out; with no owned cell to back into it would only stall
-        can_back_out = self.swap and choices[-1] != here
+        # a swap backs k out; with no owned cell to back into it would only
+        # stall, and a robot on a committed route follows only its route
+        can_back_out = self.swap and choices[-1] != here and not self.routes[k]
         partner = self.swap_partner(k, choices[0]) if can_back_out else FREE
         if partner != FREE:
             choices.reverse()  # back out ahead of the partner
@@ -252,6 +259,7 @@ class _Plan:
         here = self.cells[k]
         if (
             self.to[partner] == FREE
+            and not self.routes[partner]
             and self.next[here] == FREE
             and self.owner[here] == self.zone
             and not self.closes_cycle(partner, here)
