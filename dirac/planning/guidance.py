@@ -23,14 +23,13 @@ the reversed graph from the goal (scipy, in C).
 from __future__ import annotations
 
 from array import array
-from collections import OrderedDict
 from typing import Iterable
 
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ..world.distance import Distances, Field
+from ..world.distance import Distances, Field, FieldCache
 from ..world.grid import Cell, Grid
 
 SCALE = 4
@@ -67,14 +66,13 @@ class Guidance:
     ) -> None:
         if one_way < 0 or goal_penalty < 0:
             raise ValueError("guidance penalties must be >= 0")
-        self.grid, self.max_bytes = grid, max_bytes
+        self.grid = grid
         self.one_way, self.goal_penalty = one_way, goal_penalty
         self._free = grid.free_cells()
         self._index = np.full(grid.size, -1, dtype=np.int64)
         self._index[self._free] = np.arange(len(self._free))
         self._reversed = self._graph(set(goal_cells))
-        self._cache: OrderedDict[Cell, Field] = OrderedDict()
-        self._bytes = 0
+        self._cache = FieldCache(max_bytes)
         self.unreachable = UNREACHABLE
         self.computed = 0
 
@@ -103,11 +101,9 @@ class Guidance:
     def field(self, goal: Cell) -> Field:
         cached = self._cache.get(goal)
         if cached is not None:
-            self._cache.move_to_end(goal)
             return cached
         self.grid.check_free(goal, "goal")
-        self._compute([goal])
-        return self._cache[goal]
+        return self._compute([goal])[0]
 
     def prefetch(self, goals: Iterable[Cell], batch: int = 256) -> None:
         """Compute many fields in few scipy calls (the per-call overhead
@@ -118,9 +114,10 @@ class Guidance:
         for i in range(0, len(todo), batch):
             self._compute(todo[i : i + batch])
 
-    def _compute(self, goals: list[Cell]) -> None:
+    def _compute(self, goals: list[Cell]) -> list[Field]:
         rows = dijkstra(self._reversed, directed=True, indices=self._index[goals])
         rows = np.atleast_2d(rows)
+        fields = []
         for goal, d in zip(goals, rows):
             full = np.full(self.grid.size, UNREACHABLE, dtype=np.uint32)
             ok = np.isfinite(d)
@@ -128,15 +125,9 @@ class Guidance:
             out = array("I")
             out.frombytes(full.tobytes())
             self.computed += 1
-            self._remember(goal, out)
-
-    def _remember(self, goal: Cell, f: Field) -> None:
-        size = f.itemsize * len(f)
-        self._cache[goal] = f
-        self._bytes += size
-        while self._bytes > self.max_bytes and len(self._cache) > 1:
-            _, old = self._cache.popitem(last=False)
-            self._bytes -= old.itemsize * len(old)
+            self._cache.put(goal, out)
+            fields.append(out)
+        return fields
 
 
 class FieldMemo:

@@ -57,6 +57,29 @@ def window(
     return seen
 
 
+def _knot(
+    center: int,
+    cells: Sequence[Cell],
+    nbr: Sequence[tuple[Cell, ...]],
+    allowed: Callable[[Cell], bool],
+    radius: int,
+    cap: int,
+) -> tuple[dict[Cell, int], list[int]]:
+    """The window around ``center`` and its nearest ``cap`` robots (the
+    center included); the cells of robots left out are cut from the window:
+    they stay where they are."""
+    area = window(cells[center], nbr, allowed, radius)
+    at = {c: k for k, c in enumerate(cells) if c in area}
+    near = sorted(at.values(), key=lambda k: (area[cells[k]], k))[:cap]
+    if center not in near:
+        near = [center, *near[: cap - 1]]
+    keep = set(near)
+    for c, k in at.items():
+        if k not in keep:
+            del area[c]
+    return area, near
+
+
 def single_moves(q: Joint, options: Sequence[Sequence[Cell]]) -> Iterator[tuple[int, Cell, Joint]]:
     """(robot, its new cell, configuration) one robot's step away from q,
     into a cell nobody holds."""
@@ -114,13 +137,8 @@ def untangle(
     first) is kept for the signature's sake: ties are broken by cell order.
     """
     del order
-    area = window(cells[center], nbr, allowed, radius)
-    at = {c: k for k, c in enumerate(cells) if c in area}
-    near = sorted(at.values(), key=lambda k: (area[cells[k]], k))[:cap]
+    area, near = _knot(center, cells, nbr, allowed, radius, cap)
     robots = [center] + [k for k in near if k != center]
-    for c, k in at.items():
-        if k not in robots:
-            del area[c]  # left out: it stays where it is
     options_at = {c: (c, *(u for u in nbr[c] if u in area)) for c in area}
     start = tuple(cells[k] for k in robots)
     fields = [dist[k] for k in robots]
@@ -212,13 +230,8 @@ def untangle_search(
     """Routes from a complete search (lacam.py) over the window's robots
     toward local goals: the stuck robot to the window cell nearest its goal,
     every other robot to a cell no farther from its own than where it stands."""
-    area = window(cells[center], nbr, allowed, radius)
-    at = {c: k for k, c in enumerate(cells) if c in area}
-    near = sorted(at.values(), key=lambda k: (area[cells[k]], k))[:cap]
+    area, near = _knot(center, cells, nbr, allowed, radius, cap)
     chosen = set(near) | {center}
-    for c, k in at.items():
-        if k not in chosen:
-            del area[c]
     rank = {k: r for r, k in enumerate(order)}
     robots = [center] + sorted((k for k in chosen if k != center), key=rank.__getitem__)
     goals = local_goals(robots, cells, dist, sorted(area))

@@ -23,6 +23,35 @@ from .grid import Cell, Grid
 Field = array  # field[cell] -> distance; typecode 'H' or 'I'
 
 
+class FieldCache:
+    """Fields by goal, least recently used dropped first past ``max_bytes``.
+    A field handed out stays valid after eviction (the caller holds it)."""
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = max_bytes
+        self._fields: OrderedDict[Cell, Field] = OrderedDict()
+        self._bytes = 0
+
+    def __contains__(self, goal: Cell) -> bool:
+        return goal in self._fields
+
+    def get(self, goal: Cell) -> Field | None:
+        f = self._fields.get(goal)
+        if f is not None:
+            self._fields.move_to_end(goal)
+        return f
+
+    def put(self, goal: Cell, f: Field) -> None:
+        size = f.itemsize * len(f)
+        if size > self.max_bytes:
+            return
+        self._fields[goal] = f
+        self._bytes += size
+        while self._bytes > self.max_bytes:
+            _, old = self._fields.popitem(last=False)
+            self._bytes -= old.itemsize * len(old)
+
+
 class Distances:
     """Cached BFS distance fields of one grid, bounded by ``max_bytes``.
 
@@ -32,7 +61,6 @@ class Distances:
 
     def __init__(self, grid: Grid, max_bytes: int = 4 << 30) -> None:
         self.grid = grid
-        self.max_bytes = max_bytes
         self._free = grid.free_cells()
         self._index = np.full(grid.size, -1, dtype=np.int64)
         self._index[self._free] = np.arange(len(self._free))
@@ -41,19 +69,17 @@ class Distances:
         self.typecode = "I" if wide else "H"
         self.unreachable = 0xFFFFFFFF if wide else 0xFFFF
         self._dtype = np.uint32 if wide else np.uint16
-        self._cache: OrderedDict[Cell, Field] = OrderedDict()
-        self._bytes = 0
+        self._cache = FieldCache(max_bytes)
         self.computed = 0  # fields computed so far (for benchmarks)
 
     def field(self, goal: Cell) -> Field:
         """Distance of every cell to ``goal``; raises CellError on a bad goal."""
         cached = self._cache.get(goal)
         if cached is not None:
-            self._cache.move_to_end(goal)
             return cached
         self.grid.check_free(goal, "goal")
         out = self._compute(goal)
-        self._remember(goal, out)
+        self._cache.put(goal, out)
         return out
 
     def dist(self, a: Cell, b: Cell) -> int:
@@ -82,16 +108,6 @@ class Distances:
         pos = np.empty(len(self._free), dtype=np.int64)
         pos[order] = np.arange(len(order))
         return pos
-
-    def _remember(self, goal: Cell, f: Field) -> None:
-        size = f.itemsize * len(f)
-        if size > self.max_bytes:
-            return
-        self._cache[goal] = f
-        self._bytes += size
-        while self._bytes > self.max_bytes:
-            _, old = self._cache.popitem(last=False)
-            self._bytes -= old.itemsize * len(old)
 
 
 def _levels(order: np.ndarray, pred: np.ndarray, pos: np.ndarray) -> np.ndarray:
