@@ -66,9 +66,11 @@ class PlannerConfig:
     @classmethod
     def lifelong(cls, **kw) -> "PlannerConfig":
         """Defaults measured best for lifelong runs (goals change every few
-        ticks): guidance only — corridor swaps and committed knot routes
-        cost throughput there (bench/lifelong_bench.py shows it)."""
-        return cls(**{"swap": False, "knot_after": 0, "goal_penalty": 0.0, **kw})
+        ticks): guidance only, with firmer one-way aisles (dense traffic
+        gains most from them: warehouse_small 800 robots, 6.2 -> 7.8
+        errands/step from one_way 2 to 5); corridor swaps and committed
+        knot routes cost throughput there (bench/lifelong_bench.py shows it)."""
+        return cls(**{"swap": False, "knot_after": 0, "goal_penalty": 0.0, "one_way": 5.0, **kw})
 
     def __post_init__(self) -> None:
         if self.knot_after < 0 or self.knot_grow < 0:
