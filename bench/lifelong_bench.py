@@ -514,7 +514,7 @@ def large_table(row: Row, records: Sequence[Record], configs: Sequence[str], pee
             None, None, None, None, None, "1.000", fmt(ratio(bound.errands_per_step, PUBLISHED_BEST), 2)])
         body.append(["bound incl. start-up transient", None, None]
                     + [fmt(bound.windows.get(str(w)), 2) for w in wins] + [None] * 7)
-    body.append([f"published best (C++, rotations, <= 1 s/step)", None, None]
+    body.append(["published best (C++, rotations, <= 1 s/step)", None, None]
                 + [None] * (len(wins) - 1) + [fmt(PUBLISHED_BEST, 2)]
                 + [None, None, None, None, None, None, "1.00"])
     return markdown_table(headers, body)

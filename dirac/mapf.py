@@ -16,7 +16,7 @@ from dataclasses import replace
 
 from .planning.decision import FleetStep, PlannerConfig, Tick, make_resolver
 from .planning.guidance import FieldMemo, Guidance
-from .planning.state import Eviction, RobotState
+from .planning.state import RobotState
 from .world.distance import Distances, lower_bound
 from .world.grid import Cell, Config, Grid
 from .world.zones import ZoneLayout

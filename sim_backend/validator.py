@@ -420,7 +420,6 @@ def _entered_occupants(srt: _Sorted):
 
 
 def _check_swap(arr, dense, moving, srt: _Sorted, lo, hi, cap):
-    n = arr.shape[1]
     sel = moving & (hi > lo)
     tt, ii = np.nonzero(sel)
     if len(tt) == 0:
