@@ -225,7 +225,7 @@ def untangle_search(
     allowed: Callable[[Cell], bool],
     radius: int = 8,
     cap: int = 24,
-    max_nodes: int = 2000,
+    max_nodes: int = 500,
 ) -> dict[int, Route]:
     """Routes from a complete search (lacam.py) over the window's robots
     toward local goals: the stuck robot to the window cell nearest its goal,

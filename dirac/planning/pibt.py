@@ -116,9 +116,15 @@ class _Plan:
         if self.knot_after:
             self.untie(order)
             order.sort(key=lambda k: (bool(self.routes[k]), self.key[k]), reverse=True)
+        cells, goals, to, nxt, routes = self.cells, self.goals, self.to, self.next, self.routes
+        members = self.members
         for k in order:
-            if self.to[k] == FREE:
-                self.push(k, None, FREE)
+            if to[k] == FREE:
+                here = cells[k]
+                if here == goals[k] and nxt[here] == FREE and not routes[k] and members[k].evict is None:
+                    nxt[here], to[k] = k, here  # nobody pushed it and it is home: it stays
+                else:
+                    self.push(k, None, FREE)
         return ZonePlan(self.to, self.evictions, self.new_routes, order)
 
     def untie(self, order: list[int]) -> None:
@@ -135,8 +141,13 @@ class _Plan:
                         k, self.cells, self.dist, order, self.nbr, allowed,
                         radius=4 + grow, cap=4 + grow, max_nodes=2000 * (1 + grow),
                     )
-                else:  # still stuck: a complete search over the whole neighbourhood
-                    routes = untangle_search(k, self.cells, self.dist, order, self.nbr, allowed)
+                else:  # still stuck: a complete search over the whole neighbourhood,
+                    # its budget doubling with each retry (a slow queue pays little)
+                    tries = attempt - self.knot_grow - 1
+                    budget = min(4000, 500 << min(tries - 1, 3))
+                    routes = untangle_search(
+                        k, self.cells, self.dist, order, self.nbr, allowed, max_nodes=budget
+                    )
                     if not routes:
                         routes = untangle(k, self.cells, self.dist, order, self.nbr, allowed)
                 for j, route in routes.items():
