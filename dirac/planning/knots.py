@@ -242,8 +242,10 @@ def untangle_search(
     options = {c: (c, *(u for u in nbr[c] if u in area)) for c in area}
     far = len(area) + 1
     steer = []
-    for g in goals:
+    for k, g in zip(robots, goals):
         d = window_distances(g, options)
+        if cells[k] not in d:
+            return {}  # its local goal is walled off inside the window
         steer.append(_Dense(d, far))
     path = solve_window(tuple(cells[k] for k in robots), goals, steer, options, max_nodes)
     return _routes(robots, path) if path else {}

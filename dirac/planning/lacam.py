@@ -49,6 +49,8 @@ def solve_window(
     without adding configurations). ``dist[i]`` ranks robot i's moves
     (smaller is nearer its local goal)."""
     n = len(starts)
+    # (distance, cell) of each robot's moves from each cell, nearest first
+    near = [{c: sorted((d[u], u) for u in opts) for c, opts in options.items()} for d in dist]
     explored: dict[Joint, _Node] = {}
     root = _Node(starts, None, _order(starts, goals, dist))
     explored[starts] = root
@@ -65,9 +67,9 @@ def solve_window(
         c = node.todo.popleft()
         if len(c) < n:  # lazily branch on the next robot's move
             i = node.order[len(c)]
-            for v in sorted(options[node.q[i]], key=lambda u: (dist[i][u], u)):
+            for _, v in near[i][node.q[i]]:
                 node.todo.append((*c, (i, v)))
-        nq = _pibt(node.q, c, node.order, dist, options)
+        nq = _pibt(node.q, c, node.order, near)
         if nq is None:
             continue
         if nq in explored:
@@ -97,8 +99,7 @@ def _pibt(
     q: Joint,
     constraint: Constraint,
     order: Sequence[int],
-    dist: Sequence[Sequence[int]],
-    options: dict[Cell, tuple[Cell, ...]],
+    near: Sequence[dict[Cell, list[tuple[int, Cell]]]],
 ) -> Joint | None:
     """One PIBT step from q with the constrained robots' moves fixed; no
     vertex conflicts, no swaps, no rings. None if the constraint is infeasible."""
@@ -124,7 +125,8 @@ def _pibt(
         return k == i
 
     def push(i: int) -> bool:
-        for v in sorted(options[q[i]], key=lambda u: (dist[i][u], at.get(u) is not None, u)):
+        # nearest first; among equals a free cell before an occupied one
+        for _, _, v in sorted([(d, u in at, u) for d, u in near[i][q[i]]]):
             if v in taken:
                 continue
             j = at.get(v)

@@ -143,11 +143,14 @@ class _Plan:
                     )
                 else:  # still stuck: a complete search over the whole neighbourhood,
                     # its budget doubling with each retry (a slow queue pays little)
+                    # retries past the fourth at the 8th, 16th, 32nd... only
                     tries = attempt - self.knot_grow - 1
-                    budget = min(4000, 500 << min(tries - 1, 3))
-                    routes = untangle_search(
-                        k, self.cells, self.dist, order, self.nbr, allowed, max_nodes=budget
-                    )
+                    routes = {}
+                    if tries <= 4 or tries & (tries - 1) == 0:
+                        budget = min(4000, 500 << min(tries - 1, 3))
+                        routes = untangle_search(
+                            k, self.cells, self.dist, order, self.nbr, allowed, max_nodes=budget
+                        )
                     if not routes:
                         routes = untangle(k, self.cells, self.dist, order, self.nbr, allowed)
                 for j, route in routes.items():
