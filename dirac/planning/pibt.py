@@ -143,10 +143,10 @@ class _Plan:
                     )
                 else:  # still stuck: a complete search over the whole neighbourhood,
                     # its budget doubling with each retry (a slow queue pays little)
-                    # retries past the fourth at the 8th, 16th, 32nd... only
+                    # retries past the eighth at the 16th, 32nd, 64th... only
                     tries = attempt - self.knot_grow - 1
                     routes = {}
-                    if tries <= 4 or tries & (tries - 1) == 0:
+                    if tries <= 8 or tries & (tries - 1) == 0:
                         budget = min(4000, 500 << min(tries - 1, 3))
                         routes = untangle_search(
                             k, self.cells, self.dist, order, self.nbr, allowed, max_nodes=budget
