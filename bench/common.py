@@ -410,3 +410,15 @@ def _draw_lines(ax: Any, panel: LinePanel, colors: Mapping[str, str]) -> None:
     ax.set_title(panel.title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
+def pick(names: str | None, items: Sequence[Any], name_of: Any, what: str) -> list[Any]:
+    """The items named in a comma-separated list (all when none), in its order."""
+    if not names:
+        return list(items)
+    wanted = [n.strip() for n in names.split(",") if n.strip()]
+    known = {name_of(i): i for i in items}
+    unknown = [n for n in wanted if n not in known]
+    if unknown:
+        raise SystemExit(f"unknown {what} {unknown}; choose from {list(known)}")
+    return [known[n] for n in wanted]

@@ -37,6 +37,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from common import (
+    pick,
     DEFAULT_DATA, DEFAULT_OUT, BarPanel, LinePanel, Progress, fmt, fmt_time, markdown_table,
     run_meta, warn, write_json, write_png, write_text,
 )
@@ -664,17 +665,6 @@ def write_outputs(out: Path, summary: str, payload: dict[str, Any], rows: Sequen
 # --------------------------------------------------------------------------- #
 # Command line
 # --------------------------------------------------------------------------- #
-
-
-def pick(names: str | None, items: Sequence[Any], name_of: Any, what: str) -> list[Any]:
-    if not names:
-        return list(items)
-    wanted = [n.strip() for n in names.split(",") if n.strip()]
-    known = {name_of(i): i for i in items}
-    unknown = [n for n in wanted if n not in known]
-    if unknown:
-        raise SystemExit(f"unknown {what} {unknown}; choose from {list(known)}")
-    return [known[n] for n in wanted]
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from common import (
+    pick,
     DEFAULT_DATA, DEFAULT_OUT, BarPanel, PeerKey, PeerTable, Progress, fmt, fmt_time,
     format_ranges, load_peers, markdown_table, mean, parse_ranges, peer_data_checks,
     run_meta, warn, write_json, write_png, write_text, yes_no,
@@ -530,17 +531,6 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     if args.max_steps < 1:
         ap.error("--max-steps must be at least 1")
     return args
-
-
-def pick(names: str | None, items: Sequence[Any], name_of: Any, what: str) -> list[Any]:
-    if not names:
-        return list(items)
-    wanted = [n.strip() for n in names.split(",") if n.strip()]
-    known = {name_of(i): i for i in items}
-    unknown = [n for n in wanted if n not in known]
-    if unknown:
-        raise SystemExit(f"unknown {what} {unknown}; choose from {list(known)}")
-    return [known[n] for n in wanted]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import heapq
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence, TypeVar
 
 from ..world.grid import Cell, Grid
 
 Heuristic = Callable[[Cell], int]
+T = TypeVar("T")
 
 
 def astar(grid: Grid, start: Cell, goal: Cell, h: Heuristic | None = None) -> list[Cell]:
@@ -29,7 +30,7 @@ def astar(grid: Grid, start: Cell, goal: Cell, h: Heuristic | None = None) -> li
         _, neg_g, c = heapq.heappop(frontier)
         g = -neg_g
         if c == goal:
-            return _unwind(parent, goal)
+            return unwind(parent, goal)
         if g > cost[c]:
             continue
         for u in nbr[c]:
@@ -41,11 +42,12 @@ def astar(grid: Grid, start: Cell, goal: Cell, h: Heuristic | None = None) -> li
     return []
 
 
-def _unwind(parent: dict[Cell, Cell], c: Cell) -> list[Cell]:
-    path = [c]
-    while parent[c] != c:
-        c = parent[c]
-        path.append(c)
+def unwind(parent: Mapping[T, T], last: T) -> list[T]:
+    """The chain of ``parent`` links from its root (its own parent) to ``last``."""
+    path = [last]
+    while parent[last] != last:
+        last = parent[last]
+        path.append(last)
     path.reverse()
     return path
 

@@ -34,6 +34,7 @@ from collections import deque
 from typing import Callable, Iterator, Sequence
 
 from ..world.grid import Cell
+from .astar import unwind
 from .lacam import local_goals, solve_window, window_distances
 
 Route = tuple[Cell, ...]  # cells at the ends of the next ticks
@@ -182,22 +183,13 @@ def _search(
             if ndisp == 0 and key < best_key:
                 best, best_key = nq, key  # the stuck robot as far on as it gets
             heapq.heappush(todo, (unit * (depth + 1) + nscore, len(parent), nq, nscore, ndisp, depth + 1))
-    return _routes(robots, compress(_unwind(parent, best))) if best is not None else {}
+    return _routes(robots, compress(unwind(parent, best))) if best is not None else {}
 
 
 def _step_cost(field: Sequence[int], cell: Cell, options: Sequence[Cell]) -> int:
     """What one step costs in the field's units (potentials may be scaled)."""
     steps = [abs(field[u] - field[cell]) for u in options if u != cell]
     return max(1, min(steps, default=1))
-
-
-def _unwind(parent: dict[Joint, Joint], q: Joint) -> list[Joint]:
-    path = [q]
-    while parent[q] != q:
-        q = parent[q]
-        path.append(q)
-    path.reverse()
-    return path
 
 
 def _routes(robots: Sequence[int], path: Sequence[Joint]) -> dict[int, Route]:
