@@ -1,0 +1,122 @@
+"""Channels, message types and strict decoding: the protocol's wire.
+
+Channel names follow the paper's topics, one set per zone
+(``DIRAC_Z4_DB_UPDATE`` ...) plus a few fleet-wide ones, so ``lcm-spy``
+shows the protocol as the paper describes it. A robot subscribes only to
+the zone channels of the zones it belongs to (and those it leads).
+
+Decoding is strict: lcm-python checks the fingerprint but reads a
+truncated string or byte array silently (tests/test_lcmtypes.py shows it),
+so a payload is accepted only if it re-encodes to exactly its own bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import dirac_msgs as m
+
+# Per-zone topics and the type each carries.
+ZONE_TOPICS: dict[str, type] = {
+    "GLOBAL_TICK": m.tick_t,
+    "DB_UPDATE": m.agent_state_t,
+    "SNAPSHOT": m.zone_snapshot_t,
+    "STATE_ACK": m.state_ack_t,
+    "TICK_ACK": m.tick_ack_t,
+    "ROUND_DONE": m.round_done_t,
+    "JOB_BID": m.job_bid_t,
+    "JOB_REPORT": m.job_done_t,  # a robot reports a job done to the job's zone
+    "JOIN": m.join_request_t,
+    "RESYNC": m.resync_response_t,
+    "HEARTBEAT": m.heartbeat_t,  # members' busy heartbeats
+    "MANDATE": m.migration_mandate_t,
+}
+
+# Fleet-wide topics.
+GLOBAL_TOPICS: dict[str, type] = {
+    "DIRAC_JOBS": m.job_t,  # controller -> leaders
+    "DIRAC_JOB_ACK": m.job_ack_t,  # leaders -> controller
+    "DIRAC_JOB_DONE": m.job_done_t,  # leaders -> controller (confirmed)
+    "DIRAC_ASSIGNMENTS": m.job_assignment_t,  # leaders -> controller (who took a job)
+    "DIRAC_SUPER_HEARTBEAT": m.heartbeat_t,  # super-leader -> all (and per-zone lease acks)
+    "DIRAC_ZONE_SUMMARY": m.zone_summary_t,  # leaders -> super-leader
+    "DIRAC_LEADER": m.leader_assignment_t,  # super-leader -> all
+    "DIRAC_ELECTION": m.election_report_t,  # robots -> super-leader
+    "DIRAC_SUPER_VOTE_REQUEST": m.super_vote_request_t,
+    "DIRAC_SUPER_VOTE": m.super_vote_t,
+}
+
+
+def zone_channel(zone: int, topic: str) -> str:
+    if topic not in ZONE_TOPICS:
+        raise ValueError(f"unknown zone topic {topic!r}")
+    return f"DIRAC_Z{zone}_{topic}"
+
+
+def zone_channels(zone: int) -> list[str]:
+    return [zone_channel(zone, t) for t in ZONE_TOPICS]
+
+
+def parse_channel(channel: str) -> tuple[int | None, str]:
+    """'DIRAC_Z4_DB_UPDATE' -> (4, 'DB_UPDATE'); 'DIRAC_JOBS' -> (None, 'DIRAC_JOBS').
+    Raises KeyError for a channel that is not the protocol's."""
+    if channel in GLOBAL_TOPICS:
+        return None, channel
+    if channel.startswith("DIRAC_Z"):
+        head, _, topic = channel[7:].partition("_")
+        if head.isdigit() and topic in ZONE_TOPICS:
+            return int(head), topic
+    raise KeyError(channel)
+
+
+def type_of(channel: str) -> type:
+    zone, topic = parse_channel(channel)
+    return GLOBAL_TOPICS[topic] if zone is None else ZONE_TOPICS[topic]
+
+
+class DecodeError(ValueError):
+    """A payload that is not a well-formed message of its channel's type."""
+
+
+def decode(channel: str, data: bytes) -> Any:
+    """The message on ``channel``; DecodeError for an unknown channel, a wrong
+    fingerprint, a truncated or padded body."""
+    try:
+        cls = type_of(channel)
+    except KeyError:
+        raise DecodeError(f"not a DiRAC channel: {channel!r}") from None
+    try:
+        msg = cls.decode(data)
+    except Exception as e:  # lcm raises ValueError or struct.error, and worse on garbage
+        raise DecodeError(f"{channel}: {cls.__name__}: {e}") from None
+    if msg.encode() != data:
+        raise DecodeError(f"{channel}: {cls.__name__}: {len(data)} bytes do not re-encode exactly")
+    return msg
+
+
+@dataclass
+class WireStats:
+    """What a receiver dropped, by reason: visible in a robot's status."""
+
+    decoded: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+
+    def drop(self, reason: str) -> None:
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
+
+    @property
+    def dropped_total(self) -> int:
+        return sum(self.dropped.values())
+
+
+def decode_counted(channel: str, data: bytes, stats: WireStats) -> Any | None:
+    """decode(), with a bad payload dropped and counted instead of raised."""
+    try:
+        msg = decode(channel, data)
+    except DecodeError as e:
+        reason = "channel" if "not a DiRAC channel" in str(e) else "payload"
+        stats.drop(reason)
+        return None
+    stats.decoded += 1
+    return msg
