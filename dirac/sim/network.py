@@ -1,0 +1,306 @@
+"""A seeded simulated publish/subscribe network: LCM multicast, with faults.
+
+Sans-I/O: no clock and no thread. The caller passes ``now`` (simulated
+milliseconds) to :meth:`SimNetwork.send`, gets back one :class:`Delivery` per
+copy that will arrive, and schedules them in its own event queue.
+
+What a send does, for each subscriber of the channel (ascending ids):
+
+* a subscriber the partition separates from the sender gets nothing
+  (``stats.cut``);
+* the sender itself, if subscribed, gets its copy back (LCM loops multicast
+  back to the publishing host) after the minimum delay, never lost,
+  duplicated or reordered;
+* every other copy is lost with probability ``loss`` (``stats.lost``);
+  otherwise it arrives after a delay drawn uniformly from ``delay_ms``, plus,
+  with probability ``reorder``, an extra delay uniform in
+  ``[0, reorder_ms)`` (so it can overtake or be overtaken by copies of later
+  or earlier sends), and with probability ``dup`` a second copy arrives a
+  fresh link delay after the first (``stats.duplicated``).
+
+Returned order: the first copies in ascending destination order, then the
+second copies in ascending destination order; deliver by ``time``.
+
+Determinism: every random number comes from one ``numpy.random.Generator``
+(PCG64) seeded by ``seed``, drawn vectorised: one ``random((fields, n))``
+call per send, a row of ``n`` numbers for each active field (delay, reorder,
+loss, dup, in that order); the same sequence of calls gives the same
+deliveries. A field whose fault is off draws nothing, so a fault-free link
+with a fixed delay draws nothing at all.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from bisect import bisect_left
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, field
+from itertools import compress, repeat
+from typing import NamedTuple
+
+import numpy as np
+
+NodeId = int
+"""Robots are 0..N-1; the job controller is -1."""
+
+
+@dataclass(frozen=True)
+class LinkModel:
+    """How the network treats each delivery (a copy to one subscriber)."""
+
+    delay_ms: tuple[float, float] = (1.0, 3.0)
+    """Delay range in ms, drawn uniformly per delivery; ``(d, d)`` is fixed."""
+    loss: float = 0.0
+    """Probability a delivery is dropped."""
+    dup: float = 0.0
+    """Probability a delivery arrives twice (the second copy later)."""
+    reorder: float = 0.0
+    """Probability a delivery gets an extra delay of up to ``reorder_ms``."""
+    reorder_ms: float = 20.0
+
+    def __post_init__(self) -> None:
+        for name in ("loss", "dup", "reorder"):
+            p = getattr(self, name)
+            if not isinstance(p, numbers.Real) or not 0.0 <= p <= 1.0:
+                raise ValueError(f"LinkModel: {name}={p!r} is not a probability in [0, 1]")
+        try:
+            lo, hi = self.delay_ms
+            lo, hi = float(lo), float(hi)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"LinkModel: delay_ms={self.delay_ms!r} is not a (min, max) pair of ms"
+            ) from None
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ValueError(f"LinkModel: delay_ms={self.delay_ms!r} is not finite")
+        if lo < 0:
+            raise ValueError(f"LinkModel: delay_ms={self.delay_ms!r} has a negative delay")
+        if hi < lo:
+            raise ValueError(f"LinkModel: delay_ms={self.delay_ms!r} is inverted (max < min)")
+        object.__setattr__(self, "delay_ms", (lo, hi))
+        r = self.reorder_ms
+        if not isinstance(r, numbers.Real) or not math.isfinite(r) or r < 0:
+            raise ValueError(f"LinkModel: reorder_ms={r!r} is not a finite delay >= 0")
+
+
+class Delivery(NamedTuple):
+    """One copy of a message arriving at ``dst`` at simulated ``time`` (ms)."""
+
+    time: float
+    dst: int
+    channel: str
+    data: bytes
+
+
+@dataclass
+class NetStats:
+    """Counters since the network was made.
+
+    ``messages`` and ``bytes`` count sends and their payload bytes;
+    ``deliveries`` counts the copies returned (second copies and self
+    deliveries included); ``lost``, ``duplicated`` and ``cut`` count copies
+    dropped by loss, second copies, and subscribers unreachable through the
+    partition. So, over all sends, subscribers reached or not =
+    ``deliveries - duplicated + lost + cut``.
+    """
+
+    messages: int = 0
+    bytes: int = 0
+    deliveries: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    cut: int = 0
+    sent_msgs: dict[int, int] = field(default_factory=dict)
+    sent_bytes: dict[int, int] = field(default_factory=dict)
+
+
+def _deliveries(times, dsts, channel: str, data: bytes) -> list[Delivery]:
+    # tuple.__new__ skips NamedTuple's Python-level __new__: twice as fast.
+    return list(map(_tuple_new, repeat(Delivery), zip(times, dsts, repeat(channel), repeat(data))))
+
+
+_tuple_new = tuple.__new__
+
+
+class _Targets(NamedTuple):
+    """The subscribers one sender's group reaches on a channel (cached)."""
+
+    ids: tuple[int, ...]
+    cut: int
+
+
+class SimNetwork:
+    """Seeded simulated publish/subscribe network (see the module docstring)."""
+
+    def __init__(self, seed: int, link: LinkModel = LinkModel()) -> None:
+        self._rng = np.random.Generator(np.random.PCG64(seed))
+        self._link = link
+        self._subs: dict[str, set[int]] = {}
+        self._node_channels: dict[int, set[str]] = {}
+        self._sorted: dict[str, tuple[int, ...]] = {}
+        # channel -> sender's group -> reachable subscribers
+        self._targets: dict[str, dict[int, _Targets]] = {}
+        self._group: dict[int, int] | None = None
+        self.stats = NetStats()
+
+    # -- subscriptions ---------------------------------------------------
+
+    def subscribe(self, node: int, channel: str) -> None:
+        subs = self._subs.setdefault(channel, set())
+        if node not in subs:
+            subs.add(node)
+            self._node_channels.setdefault(node, set()).add(channel)
+            self._invalidate(channel)
+
+    def unsubscribe(self, node: int, channel: str) -> None:
+        subs = self._subs.get(channel)
+        if subs is not None and node in subs:
+            subs.discard(node)
+            if not subs:
+                del self._subs[channel]
+            self._node_channels[node].discard(channel)
+            self._invalidate(channel)
+
+    def unsubscribe_all(self, node: int) -> None:
+        """Drop every subscription of ``node`` (e.g. its process crashed)."""
+        for channel in sorted(self._node_channels.pop(node, ())):
+            subs = self._subs[channel]
+            subs.discard(node)
+            if not subs:
+                del self._subs[channel]
+            self._invalidate(channel)
+
+    def subscribers(self, channel: str) -> tuple[int, ...]:
+        """The channel's subscribers, ascending (cached until they change)."""
+        ids = self._sorted.get(channel)
+        if ids is None:
+            ids = tuple(sorted(self._subs.get(channel, ())))
+            self._sorted[channel] = ids
+        return ids
+
+    def _invalidate(self, channel: str) -> None:
+        self._sorted.pop(channel, None)
+        self._targets.pop(channel, None)
+
+    # -- link and partition ----------------------------------------------
+
+    @property
+    def link(self) -> LinkModel:
+        return self._link
+
+    def set_link(self, link: LinkModel) -> None:
+        self._link = link
+
+    def partition(self, groups: Sequence[Collection[int]] | None) -> None:
+        """Split the network: nodes in different groups cannot reach each other.
+
+        Nodes named in no group form one more group together; ``None`` (or no
+        groups) heals the network. A node named in two groups is an error.
+        """
+        self._targets.clear()
+        if not groups:
+            self._group = None
+            return
+        group: dict[int, int] = {}
+        for g, members in enumerate(groups):
+            for node in members:
+                if group.setdefault(node, g) != g:
+                    raise ValueError(f"partition: node {node} is in more than one group")
+        self._group = group
+
+    def reachable(self, a: int, b: int) -> bool:
+        group = self._group
+        if group is None or a == b:
+            return True
+        return group.get(a, -1) == group.get(b, -1)
+
+    def _reached(self, channel: str, src: int) -> _Targets:
+        group = self._group
+        g = -1 if group is None else group.get(src, -1)
+        by_group = self._targets.get(channel)
+        if by_group is None:
+            by_group = self._targets[channel] = {}
+        targets = by_group.get(g)
+        if targets is None:
+            subs = self.subscribers(channel)
+            if group is None:
+                ids = subs
+            else:
+                ids = tuple(n for n in subs if group.get(n, -1) == g)
+            targets = _Targets(ids, len(subs) - len(ids))
+            by_group[g] = targets
+        return targets
+
+    # -- sending ---------------------------------------------------------
+
+    def send(self, now: float, src: int, channel: str, data: bytes) -> list[Delivery]:
+        """Publish ``data`` on ``channel``; the copies that will arrive."""
+        stats = self.stats
+        size = len(data)
+        stats.messages += 1
+        stats.bytes += size
+        stats.sent_msgs[src] = stats.sent_msgs.get(src, 0) + 1
+        stats.sent_bytes[src] = stats.sent_bytes.get(src, 0) + size
+
+        targets = self._reached(channel, src)
+        stats.cut += targets.cut
+        ids = targets.ids
+        n = len(ids)
+        if n == 0:
+            return []
+        link = self._link
+        lo, hi = link.delay_ms
+        span = hi - lo
+        first = now + lo
+        if span == 0.0 and link.loss == 0.0 and link.dup == 0.0 and link.reorder == 0.0:
+            stats.deliveries += n
+            return _deliveries(repeat(first, n), ids, channel, data)
+
+        i = bisect_left(ids, src)
+        me = i if i < n and ids[i] == src else -1
+        # One draw for every active field, one row each: delay, reorder, loss, dup.
+        rows = (span > 0.0) + (link.reorder > 0.0) + (link.loss > 0.0) + (link.dup > 0.0)
+        u = self._rng.random((rows, n))
+        row = 0
+        if span > 0.0:
+            times = u[0] * span
+            times += first
+            row = 1
+        else:
+            times = np.full(n, first)
+        if link.reorder > 0.0:
+            r = u[row]
+            row += 1
+            # r / p is uniform on [0, 1) given r < p: one number per delivery.
+            times += np.where(r < link.reorder, r * (link.reorder_ms / link.reorder), 0.0)
+        if me >= 0:
+            times[me] = first
+        keep = None
+        if link.loss > 0.0:
+            keep = u[row] >= link.loss
+            row += 1
+            if me >= 0:
+                keep[me] = True
+        time_list = times.tolist()
+        if keep is None:
+            out = _deliveries(time_list, ids, channel, data)
+        else:
+            out = list(
+                map(_tuple_new, repeat(Delivery),
+                    compress(zip(time_list, ids, repeat(channel), repeat(data)), keep.tolist()))
+            )
+            stats.lost += n - len(out)
+        if link.dup > 0.0:
+            d = u[row]
+            twice = d < link.dup
+            if keep is not None:
+                twice &= keep
+            if me >= 0:
+                twice[me] = False
+            again = np.flatnonzero(twice)
+            if len(again):
+                later = times[again] + lo + span * (d[again] / link.dup)
+                out += _deliveries(later.tolist(), [ids[j] for j in again.tolist()], channel, data)
+                stats.duplicated += len(again)
+        stats.deliveries += len(out)
+        return out
