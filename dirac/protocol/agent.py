@@ -1,0 +1,307 @@
+"""The agent: what every robot runs for its own body, round after round.
+
+For tick k it sends its state to each zone it belongs to as soon as that
+zone's tick arrives, acks each snapshot, and — once it holds the snapshot
+of every zone it sent to (and every zone's tick came, or ``tick_wait_ms``
+passed) — runs the resolver on those snapshots and executes the one move
+that ``choose_move`` picks (the home zone's grant first). When the HAL
+reports the move done it acks the tick to every zone that listed it.
+
+Jobs and migrations come as assignments in a snapshot; a job is reported
+done to its zone with each state until the zone's snapshot confirms it.
+A restarted robot asks each zone for a resync and rejoins at the current
+tick. It never executes two moves for one tick.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import dirac_msgs as m
+
+from ..planning.decision import choose_move, merge_evictions
+from ..planning.state import NO_GOAL, Eviction, RobotState
+from ..world.grid import Cell, Grid
+from ..world.zones import ZoneLayout
+from .agent_state import to_message
+from .config import ProtocolConfig
+from .io import Move, Output, publish
+from .jobs import CostFn, choose_bids
+from .planner import ZonePlanner
+from .snapshot import intact, newer
+from .wire import zone_channel
+
+S = m.agent_state_t
+
+
+class Agent:
+    def __init__(
+        self, robot: int, cell: Cell, grid: Grid, layout: ZoneLayout, config: ProtocolConfig,
+        planner: ZonePlanner, cost: CostFn, leaders: Mapping[int, tuple[int, int]],
+        incarnation: int = 0, now: float = 0.0,
+    ) -> None:
+        self.robot, self.cell = robot, cell
+        self.grid, self.layout, self.cfg = grid, layout, config
+        self.planner, self.cost, self.leaders = planner, cost, leaders
+        self.incarnation = incarnation
+        self.goal, self.job_id, self.job_priority, self.status = NO_GOAL, -1, 0, S.IDLE
+        self.waiting = self.stuck = 0
+        self.best = 1 << 30
+        self.evict: Eviction | None = None
+        self.route: tuple[Cell, ...] = ()
+        self.reporting: int | None = None  # job reached, awaiting its zone's confirmation
+        self.finished: set[int] = set()  # migrations carried out (their assignment may linger a round)
+        self.committed = -1  # last tick executed
+        self.moving: Move | None = None
+        self.latest: dict[int, m.zone_snapshot_t] = {}
+        self.last_acks: dict[int, m.tick_ack_t] = {}
+        self.heard: dict[int, float] = {}
+        self.next_report = now + config.leader_timeout_ms
+        self.restarted = incarnation > 0
+        self.stats = {"moves": 0, "waits": 0, "failed": 0, "stale": 0, "skipped": 0, "jobs": 0}
+        self._reset_round()
+
+    def _reset_round(self) -> None:
+        self.ticks: dict[int, m.tick_t] = {}
+        self.snaps: dict[int, m.zone_snapshot_t] = {}
+        self.sent: set[int] = set()
+        self.first_tick_at: float | None = None
+
+    @property
+    def k(self) -> int:
+        return self.committed + 1
+
+    def memberships(self) -> tuple[int, ...]:
+        return self.layout.memberships(self.cell)
+
+    def planning_state(self) -> RobotState:
+        return RobotState(self.robot, self.cell, self.goal, self.job_priority, self.waiting, self.stuck,
+                          self.evict, self.route, 0)
+
+    # ----------------------------------------------------------- start
+    def start(self, now: float) -> list[Output]:
+        """A restarted robot asks every zone it is in for a resync."""
+        if not self.restarted:
+            return []
+        out: list[Output] = []
+        for z in self.memberships():
+            j = m.join_request_t()
+            j.robot_id, j.zone, j.cell, j.committed_tick, j.incarnation = \
+                self.robot, z, self.cell, self.committed, self.incarnation
+            out.append(publish(zone_channel(z, "JOIN"), j))
+        return out
+
+    # ----------------------------------------------------------- inputs
+    def _from_leader(self, zone: int, leader: int, term: int) -> bool:
+        if self.leaders.get(zone) != (leader, term):
+            self.stats["stale"] += 1
+            return False
+        return True
+
+    def on_tick(self, t: m.tick_t, now: float) -> list[Output]:
+        if t.zone not in self.memberships() or not self._from_leader(t.zone, t.leader_id, t.term):
+            return []
+        self.heard[t.zone] = now
+        if self.moving is not None:
+            return []  # answered after the move, from the next tick's retransmission
+        if t.tick < self.k:  # a new leader recovering, or late: tell it where we are
+            out = [publish(zone_channel(t.zone, "DB_UPDATE"), self._state(t.zone, t.tick, t.term))]
+            mine = self.latest.get(t.zone)
+            if mine is not None and mine.tick >= t.tick:
+                r = m.resync_response_t()
+                r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, mine.tick
+                r.accepted, r.snapshot = True, mine
+                out.append(publish(zone_channel(t.zone, "RESYNC"), r))
+            return out
+        if t.tick > self.k:  # rounds we were not part of: we waited through them
+            self.stats["skipped"] += t.tick - self.k
+            self.committed = t.tick - 1
+            self._reset_round()
+        if t.zone in self.snaps:
+            return []
+        self.ticks[t.zone] = t
+        self.sent.add(t.zone)
+        if self.first_tick_at is None:
+            self.first_tick_at = now
+        return self._submit(t) + self._maybe_act(now)
+
+    def _submit(self, t: m.tick_t) -> list[Output]:
+        """Bids and a job report first: the state may be the last one the
+        leader waits for, and it decides on arrival."""
+        z = t.zone
+        out: list[Output] = []
+        if self.reporting is not None and self.layout.owner(self.goal) == z:
+            d = m.job_done_t()
+            d.job_id, d.robot_id, d.zone, d.term, d.tick, d.cell = self.reporting, self.robot, z, -1, t.tick, self.cell
+            out.append(publish(zone_channel(z, "JOB_REPORT"), d))
+        snap = self.latest.get(z)
+        if self.status == S.IDLE and self.reporting is None and snap is not None:
+            taken = {a.job_id for a in snap.assignments}
+            open_jobs = [j for j in snap.jobs if j.job_id not in taken]
+            for job_id, c in choose_bids(self.cell, open_jobs, self.cost, self.cfg.bids_per_zone):
+                b = m.job_bid_t()
+                b.robot_id, b.zone, b.job_id, b.tick, b.cost = self.robot, z, job_id, t.tick, c
+                out.append(publish(zone_channel(z, "JOB_BID"), b))
+        out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, t.tick, t.term)))
+        return out
+
+    def _state(self, zone: int, tick: int, term: int) -> m.agent_state_t:
+        s = self.planning_state()
+        intent = self.route[0] if self.route else self.cell
+        return to_message(s, zone, tick, term, intent, self.memberships(), self.job_id,
+                          self.committed, self.status, self.incarnation)
+
+    def on_snapshot(self, snap: m.zone_snapshot_t, now: float) -> list[Output]:
+        z = snap.zone
+        if not self._from_leader(z, snap.leader_id, snap.term) or not intact(snap):
+            return []
+        self.heard[z] = now
+        if newer(snap, self.latest.get(z)):
+            self.latest[z] = snap
+        if snap.tick < self.k:  # a retransmission: our ack may have been lost
+            ack = self.last_acks.get(z)
+            return [publish(zone_channel(z, "TICK_ACK"), ack)] if ack is not None and ack.tick == snap.tick else []
+        if snap.tick != self.k or z not in self.sent or z in self.snaps or self.moving is not None:
+            return []
+        self.snaps[z] = snap
+        a = m.state_ack_t()
+        a.robot_id, a.zone, a.term, a.tick, a.digest = self.robot, z, snap.term, snap.tick, snap.digest
+        return [publish(zone_channel(z, "STATE_ACK"), a)] + self._maybe_act(now)
+
+    def on_resync(self, r: m.resync_response_t, now: float) -> list[Output]:
+        if r.robot_id != self.robot or not r.accepted or not intact(r.snapshot):
+            return []
+        if not self._from_leader(r.zone, r.leader_id, r.term):
+            return []
+        snap = r.snapshot
+        if newer(snap, self.latest.get(r.zone)):
+            self.latest[r.zone] = snap
+        if snap.tick > self.committed and self.moving is None:
+            self.committed = snap.tick  # decided without us: we waited through it
+            self._reset_round()
+        self._take_assignments([snap])
+        return []
+
+    # ----------------------------------------------------------- acting
+    def _maybe_act(self, now: float) -> list[Output]:
+        if self.moving is not None or not self.sent or any(z not in self.snaps for z in self.sent):
+            return []
+        waited = self.first_tick_at is not None and now >= self.first_tick_at + self.cfg.tick_wait_ms
+        if not waited and any(z not in self.sent for z in self.memberships()):
+            return []
+        return self._act()
+
+    def _act(self) -> list[Output]:
+        grants = {z: self.planner.grants(s) for z, s in self.snaps.items()}
+        me = self.planning_state()
+        for s in self.snaps.values():  # the state the zones planned with
+            for st in s.states:
+                if st.robot_id == self.robot:
+                    me = me._replace(route=tuple(st.route))
+                    break
+        target = choose_move(me, self.memberships(), self.layout.owner(self.cell), grants)
+        decided = [grants[z] for z in sorted(grants)]
+        ev = merge_evictions(decided).get(self.robot)
+        route = next((d.routes[self.robot] for d in decided if self.robot in d.routes), self.route)
+        self._pending = (ev, route)
+        self.moving = Move(self.robot, self.k, target)
+        return [self.moving]
+
+    def on_move_done(self, tick: int, cell: Cell, ok: bool, now: float) -> list[Output]:
+        mv = self.moving
+        if mv is None or tick != mv.tick:
+            return []
+        self.moving = None
+        moved = cell != self.cell
+        self.stats["moves" if moved else ("waits" if ok else "failed")] += 1
+        ev, route = self._pending
+        self.cell, self.committed = cell, tick
+        self._bookkeep(moved, ev, route)
+        snaps = self.snaps
+        self._take_assignments(list(snaps.values()))
+        out: list[Output] = []
+        for z, s in sorted(snaps.items()):
+            if any(st.robot_id == self.robot for st in s.states):
+                a = m.tick_ack_t()
+                a.robot_id, a.zone, a.term, a.tick, a.digest, a.cell = self.robot, z, s.term, tick, s.digest, cell
+                a.result = m.tick_ack_t.MOVED if moved else (m.tick_ack_t.WAITED if ok else m.tick_ack_t.FAILED)
+                self.last_acks[z] = a
+                out.append(publish(zone_channel(z, "TICK_ACK"), a))
+        self._reset_round()
+        return out
+
+    def _bookkeep(self, moved: bool, ev: Eviction | None, route: tuple[Cell, ...]) -> None:
+        if self.goal == NO_GOAL:
+            self.stuck = 0
+        else:
+            d = self.planner.distance(self.goal, self.cell)
+            if d < self.best:
+                self.best, self.stuck = d, 0
+            else:
+                self.stuck += 1
+        self.waiting = 0 if self.cell == self.goal else self.waiting + 1
+        self.evict = ev if not moved else None
+        if route:
+            route = route[1:] if route[0] == self.cell else ()
+        self.route = route
+        if self.status == S.ON_JOB and self.cell == self.goal and self.reporting is None:
+            self.reporting = self.job_id
+        if self.status == S.MIGRATING and self.layout.owner(self.cell) == self.layout.owner(self.goal):
+            self.finished.add(self.job_id)
+            self._idle()
+
+    def _idle(self) -> None:
+        self.goal, self.job_id, self.job_priority, self.status = NO_GOAL, -1, 0, S.IDLE
+        self.reporting, self.best, self.waiting, self.route = None, 1 << 30, 0, ()
+
+    def _take_assignments(self, snaps: list[m.zone_snapshot_t]) -> None:
+        for s in snaps:
+            mine = [a for a in s.assignments if a.robot_id == self.robot]
+            if self.job_id >= 0 and self.layout.owner(self.goal) == s.zone:
+                held = any(a.job_id == self.job_id for a in mine)
+                if not held:  # confirmed done, or taken from us while we were away
+                    if self.job_id in s.done_jobs:
+                        self.stats["jobs"] += 1
+                    self._idle()
+            if self.status != S.IDLE:
+                continue
+            for a in sorted(mine, key=lambda a: a.job_id, reverse=True):  # jobs before migrations
+                if a.job_id in s.done_jobs or a.job_id in self.finished:
+                    continue
+                self.goal, self.job_id, self.job_priority = a.cell, a.job_id, a.priority
+                self.status = S.ON_JOB if a.job_id >= 0 else S.MIGRATING
+                self.best, self.waiting, self.route = 1 << 30, 0, ()
+                if self.cell == self.goal and a.job_id >= 0:
+                    self.reporting = a.job_id
+                break
+
+    # ----------------------------------------------------------- timers
+    def next_deadline(self) -> float:
+        t = self.next_report
+        if self.first_tick_at is not None and self.moving is None and all(z in self.snaps for z in self.sent):
+            t = min(t, self.first_tick_at + self.cfg.tick_wait_ms)
+        return t
+
+    def on_timer(self, now: float) -> list[Output]:
+        out = self._maybe_act(now)
+        if now >= self.next_report:
+            self.next_report = now + self.cfg.report_ms
+            out += self._election_reports(now)
+        return out
+
+    def _election_reports(self, now: float) -> list[Output]:
+        """Candidacy for every zone of ours that seems leaderless."""
+        out: list[Output] = []
+        row, col = self.grid.coord(self.cell)
+        for z in self.memberships():
+            if z in self.leaders and now - self.heard.get(z, -1e18) < self.cfg.leader_timeout_ms:
+                continue
+            if z in self.leaders and z not in self.heard:
+                self.heard[z] = now  # give a newly named leader its time
+                continue
+            r = m.election_report_t()
+            r.robot_id, r.zone, r.cell = self.robot, z, self.cell
+            r.centroid_dist4 = self.layout.zones[z].centroid_dist4(row, col)
+            r.tick, r.incarnation = self.committed, self.incarnation
+            out.append(publish("DIRAC_ELECTION", r))
+        return out

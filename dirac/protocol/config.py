@@ -1,0 +1,42 @@
+"""The protocol's timing and sizing knobs: one value for a whole fleet.
+
+Times are milliseconds of the caller's clock (real in a process,
+simulated in ``dirac sim``); the roles only compare them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    # zone round
+    state_timeout_ms: float = 150.0  # collect phase: absent members after this
+    exec_timeout_ms: float = 1500.0  # execute phase: unacked members after this
+    retransmit_ms: float = 40.0  # tick / snapshot re-sent while a phase waits
+    dead_after: int = 3  # rounds absent in a row -> declared dead
+    join_wait_ms: float = 10.0  # leader: a round stays open this long for joiners
+    tick_wait_ms: float = 60.0  # agent: wait this long for every zone's tick
+    leader_timeout_ms: float = 800.0  # member: no tick this long -> leaderless
+    report_ms: float = 300.0  # leaderless member: election report period
+    # super-leader
+    lease_ms: float = 600.0  # a zone leader acts this long after a renewal
+    summary_ms: float = 100.0  # zone summaries at most this often
+    heartbeat_ms: float = 100.0  # super-leader heartbeat period
+    election_ms: float = 800.0  # no super heartbeat this long -> candidacy
+    election_stagger_ms: float = 15.0  # ... plus this per robot id (no split votes)
+    confidence_ms: float = 400.0  # majority must be heard within this window
+    balance_ms: float = 1500.0  # load-balancing decision period
+    hysteresis: int = 20  # summaries a better leader candidate must lead
+    # jobs
+    bids_per_zone: int = 4  # an idle member bids for this many jobs per zone
+    done_keep: int = 400  # ticks a completed job id is remembered by its zone
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if getattr(self, f.name) <= 0:
+                raise ValueError(f"{f.name} must be > 0, got {getattr(self, f.name)}")
+        if self.lease_ms >= self.election_ms:
+            # a new super-leader must not act before old leases ran out
+            raise ValueError("lease_ms must be < election_ms")

@@ -1,0 +1,456 @@
+"""The zone leader: the round of DESIGN §3 on the one logical clock.
+
+tick -> states -> snapshot (with digest) -> tick acks -> round done -> the
+next tick, once every neighbour zone has finished the same round (an
+alpha-synchronizer: neighbours never differ by more than one tick).
+
+The zone's agreed state — its members' states, the blocked cells of
+absent and dead members, the job pool, the assignments and the completed
+jobs — lives entirely in the snapshot, so a new leader starts from the
+freshest snapshot its members hold (``Recovery``) and nothing is lost.
+
+A leader acts only while its lease from the super-leader runs (``lease``):
+a leader cut off from the super-leader's majority stops before the
+super-leader names another, so two leaders never act for one zone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import dirac_msgs as m
+
+from ..world.grid import Cell, Grid
+from ..world.zones import ZoneLayout
+from . import snapshot as snap_mod
+from .config import ProtocolConfig
+from .io import Output, publish
+from .jobs import assign
+from .migration import migration_targets
+from .snapshot import Blocked
+from .wire import zone_channel
+
+COLLECT, EXECUTE, WAIT, RECOVER = "collect", "execute", "wait", "recover"
+
+
+@dataclass
+class ZoneState:
+    """What a leader carries from round to round (all of it in the snapshot)."""
+
+    pool: dict[int, m.job_t] = field(default_factory=dict)  # open + assigned jobs
+    assigned: dict[int, m.job_assignment_t] = field(default_factory=dict)  # jobs and migrations
+    done: dict[int, tuple[int, int]] = field(default_factory=dict)  # job -> (robot, tick)
+    cells: dict[int, frozenset[Cell]] = field(default_factory=dict)  # where each member may stand
+    declared: set[int] = field(default_factory=set)  # declared dead
+    members: set[int] = field(default_factory=set)  # listed in the last snapshot
+
+    @classmethod
+    def from_snapshot(cls, s: m.zone_snapshot_t) -> "ZoneState":
+        z = cls()
+        z.pool = {j.job_id: j for j in s.jobs}
+        z.assigned = {a.job_id: a for a in s.assignments}
+        z.done = {j: (r, t) for j, r, t in zip(s.done_jobs, s.done_robots, s.done_ticks)}
+        for st in s.states:
+            z.cells[st.robot_id] = frozenset((st.cell,))
+            z.members.add(st.robot_id)
+        for r, c in zip(s.dead, s.dead_cells):
+            z.cells[r] = z.cells.get(r, frozenset()) | {c} if r not in z.members else z.cells[r]
+        z.declared = set(s.declared)
+        return z
+
+
+class ZoneLeader:
+    """Leader of one zone for one term."""
+
+    def __init__(
+        self, zone: int, me: int, term: int, grid: Grid, layout: ZoneLayout,
+        config: ProtocolConfig, leaders: Mapping[int, tuple[int, int]],
+        latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
+        my_cell: Callable[[], Cell], lease_until: float = 0.0,
+    ) -> None:
+        self.zone, self.me, self.term = zone, me, term
+        self.grid, self.layout, self.cfg = grid, layout, config
+        self.leaders = leaders  # zone -> (leader, term), the node's view
+        self.my_cell = my_cell
+        self.state = ZoneState()
+        self.tick = committed_tick
+        self.lease_until = lease_until
+        self.nbr_done: dict[int, int] = {}
+        self.absent: dict[int, int] = {}
+        self.new_jobs: dict[int, m.job_t] = {}
+        self.to_ack: list[int] = []  # jobs in the current snapshot, acked when it commits
+        self.confirm: list[tuple[int, int, Cell]] = []  # (job, robot, cell) done in the current snapshot
+        self.mandates: dict[int, m.migration_mandate_t] = {}
+        self.mandates_done: set[int] = set()
+        self.snapshot: m.zone_snapshot_t | None = latest
+        self.stopped = False
+        self.next_summary = now
+        self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0}
+        self._begin_recovery(now, latest)
+
+    # ----------------------------------------------------------- channels
+    def channels(self) -> list[str]:
+        own = [zone_channel(self.zone, t) for t in
+               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOB_BID", "JOB_REPORT", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE")]
+        return own + [zone_channel(n, "ROUND_DONE") for n in self.layout.neighbours(self.zone)]
+
+    def _ch(self, topic: str) -> str:
+        return zone_channel(self.zone, topic)
+
+    def _leased(self, now: float) -> bool:
+        return now < self.lease_until and not self.stopped
+
+    # ----------------------------------------------------------- recovery
+    def _begin_recovery(self, now: float, latest: m.zone_snapshot_t | None) -> None:
+        """Ask the members for their state: any that holds a fresher
+        snapshot sends it, and the leader starts from the freshest."""
+        self.phase = RECOVER
+        self.best = latest
+        base = max(self.tick, latest.tick if latest else -1)
+        self.tick = base + 1
+        self.expected = set(latest_members(latest))
+        self.states: dict[int, m.agent_state_t] = {}
+        self.deadline = now + 2 * self.cfg.state_timeout_ms
+        self.resend_at = now  # the tick goes out at the first on_timer
+
+    def _end_recovery(self, now: float) -> list[Output]:
+        best = self.best
+        if best is not None:
+            self.state = ZoneState.from_snapshot(best)
+        top = max([best.tick if best else -1, self.tick - 1]
+                  + [s.committed_tick for s in self.states.values()])
+        for r, s in self.states.items():
+            self.state.cells[r] = frozenset((s.cell,))
+        for r in self.expected - set(self.states):  # unknown moves: cell and every neighbour
+            c = min(self.state.cells.get(r, frozenset()) or (None,), key=lambda x: -1 if x is None else x)
+            if c is not None:
+                self.state.cells[r] = frozenset((c, *self.grid.neighbors(c)))
+        self.tick = top
+        self.phase = WAIT
+        return [publish(self._ch("ROUND_DONE"), self._round_done())]
+
+    # ----------------------------------------------------------- the round
+    def _open(self, now: float) -> list[Output]:
+        self.tick += 1
+        self.phase = COLLECT
+        self.expected = {r for r, cells in self.state.cells.items()
+                         if r not in self.state.declared and any(self.layout.in_band(self.zone, c) for c in cells)}
+        self.states, self.bids, self.reports = self.early_states(), {}, {}
+        self.acks: dict[int, m.tick_ack_t] = {}
+        self.deadline = now + self.cfg.state_timeout_ms
+        self.opened_at = now
+        self.resend_at = now + self.cfg.retransmit_ms
+        return [publish(self._ch("GLOBAL_TICK"), self._tick_msg())]
+
+    def _ready(self, now: float) -> bool:
+        """Decide once every expected state is in and joiners had their
+        chance (or the collect timeout passed), and only under a lease."""
+        if not self._leased(now):
+            return False
+        return now >= self.deadline or (
+            now >= self.opened_at + self.cfg.join_wait_ms and self.expected <= set(self.states))
+
+    def early_states(self) -> dict[int, m.agent_state_t]:
+        early, self._early = getattr(self, "_early", {}), {}
+        return {r: s for r, s in early.items() if s.tick == self.tick}
+
+    def _tick_msg(self) -> m.tick_t:
+        t = m.tick_t()
+        t.zone, t.leader_id, t.term, t.tick = self.zone, self.me, self.term, self.tick
+        t.members = sorted(self.expected)
+        t.n_members = len(t.members)
+        return t
+
+    def _round_done(self) -> m.round_done_t:
+        d = m.round_done_t()
+        d.zone, d.leader_id, d.term, d.tick = self.zone, self.me, self.term, self.tick
+        return d
+
+    def _decide(self, now: float) -> list[Output]:
+        z, k = self.state, self.tick
+        listed = {r: s for r, s in self.states.items() if s.committed_tick < k}
+        static = {r: s for r, s in self.states.items() if s.committed_tick >= k}
+        blocked = [Blocked(r, s.cell) for r, s in static.items()]
+        for r in sorted(self.expected - set(self.states)):
+            self.absent[r] = self.absent.get(r, 0) + 1
+            self.stats["absent"] += 1
+            if self.absent[r] >= self.cfg.dead_after and r not in z.declared:
+                z.declared.add(r)
+                self.stats["declared"] += 1
+        for r in z.declared | (self.expected - set(self.states)):
+            blocked += [Blocked(r, c) for c in z.cells.get(r, ())]
+        for r in listed:
+            self.absent.pop(r, None)
+        out = self._update_jobs(listed, now)
+        self.snapshot = snap_mod.build(
+            self.zone, self.me, self.term, k, listed.values(), z.pool.values(), z.assigned.values(),
+            blocked, z.declared, [(j, r, t) for j, (r, t) in z.done.items() if t >= k - self.cfg.done_keep],
+        )
+        z.members = set(listed)
+        self.phase = EXECUTE
+        self.deadline = now + self.cfg.exec_timeout_ms
+        self.resend_at = now + self.cfg.retransmit_ms
+        self.stats["rounds"] += 1
+        out.append(publish(self._ch("SNAPSHOT"), self.snapshot))
+        if not listed:  # nobody to wait for
+            out += self._complete(now, False)
+        return out
+
+    def _update_jobs(self, listed: dict[int, m.agent_state_t], now: float) -> list[Output]:
+        z, k = self.state, self.tick
+        self.confirm, self.to_ack = [], []
+        for job_id, robot in sorted(self.reports.items()):
+            a = z.assigned.get(job_id)
+            if a is not None and a.robot_id == robot and job_id >= 0:
+                z.done[job_id] = (robot, k)
+                del z.assigned[job_id]
+                z.pool.pop(job_id, None)
+                self.confirm.append((job_id, robot, a.cell))
+        for job_id, a in list(z.assigned.items()):
+            gone = a.robot_id in z.declared
+            if job_id < 0:  # a migration ends when the robot leaves the zone's band
+                s = listed.get(a.robot_id)
+                gone = gone or a.robot_id not in z.cells \
+                    or (s is not None and not self.layout.in_band(self.zone, s.cell)) \
+                    or (s is not None and s.status != m.agent_state_t.MIGRATING and k > a.tick + 1)
+            if gone:
+                del z.assigned[job_id]
+        for job_id, job in sorted(self.new_jobs.items()):
+            if job_id not in z.done and job_id not in z.pool:
+                z.pool[job_id] = job
+            self.to_ack.append(job_id)
+        self.new_jobs = {}
+        busy = {a.robot_id for a in z.assigned.values()}
+        idle = {r for r, s in listed.items() if s.status == m.agent_state_t.IDLE and r not in busy
+                and self.layout.owner(s.cell) == self.zone}
+        out: list[Output] = []
+        for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
+            moves = migration_targets(self.grid, self.layout, mandate.to_zone,
+                                      {r: listed[r].cell for r in idle}, mandate.count)
+            for i, (robot, cell) in enumerate(moves):
+                z.assigned[-1 - (mandate.mandate_id * 64 + i)] = self._assignment(
+                    -1 - (mandate.mandate_id * 64 + i), robot, cell, 0, 0)
+                idle.discard(robot)
+            self.mandates_done.add(mandate.mandate_id)
+        self.mandates = {}
+        open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned]
+        for job_id, robot, cost in assign(open_jobs, idle, self.bids):
+            job = z.pool[job_id]
+            a = self._assignment(job_id, robot, job.cell, job.priority, cost)
+            z.assigned[job_id] = a
+            out.append(publish("DIRAC_ASSIGNMENTS", a))
+        return out
+
+    def _assignment(self, job_id: int, robot: int, cell: Cell, priority: int, cost: int) -> m.job_assignment_t:
+        a = m.job_assignment_t()
+        a.job_id, a.robot_id, a.zone, a.term, a.tick = job_id, robot, self.zone, self.term, self.tick
+        a.cell, a.priority, a.cost = cell, priority, cost
+        return a
+
+    def _complete(self, now: float, timed_out: bool) -> list[Output]:
+        z = self.state
+        for r in self.snapshot.states if self.snapshot else ():
+            ack = self.acks.get(r.robot_id)
+            if ack is not None:
+                z.cells[r.robot_id] = frozenset((ack.cell,))
+            else:  # it may or may not have moved
+                z.cells[r.robot_id] = frozenset((r.cell, *self.grid.neighbors(r.cell)))
+        for r, s in self.states.items():
+            if s.committed_tick >= self.tick:
+                z.cells[r] = frozenset((s.cell,))
+        if timed_out:
+            self.stats["timeouts"] += 1
+        for r in [r for r, cells in z.cells.items()
+                  if r not in z.declared and not any(self.layout.in_band(self.zone, c) for c in cells)]:
+            del z.cells[r]  # left the zone
+        self.phase = WAIT
+        out = [publish(self._ch("ROUND_DONE"), self._round_done())]
+        for job_id in self.to_ack:
+            out.append(publish("DIRAC_JOB_ACK", self._job_ack(job_id, m.job_ack_t.ACCEPTED, "")))
+        for job_id, robot, cell in self.confirm:
+            out.append(publish("DIRAC_JOB_DONE", self._job_done(job_id, robot, cell)))
+        self.to_ack, self.confirm = [], []
+        return out + self._try_open(now)
+
+    def _try_open(self, now: float) -> list[Output]:
+        if self.phase != WAIT or not self._leased(now):
+            return []
+        for n in self.layout.neighbours(self.zone):
+            if n in self.leaders and self.nbr_done.get(n, -1) < self.tick:
+                return []
+        return self._open(now)
+
+    # ----------------------------------------------------------- jobs
+    def _job_ack(self, job_id: int, status: int, reason: str) -> m.job_ack_t:
+        a = m.job_ack_t()
+        a.job_id, a.zone, a.leader_id, a.term, a.status, a.reason = job_id, self.zone, self.me, self.term, status, reason
+        return a
+
+    def _job_done(self, job_id: int, robot: int, cell: Cell) -> m.job_done_t:
+        d = m.job_done_t()
+        d.job_id, d.robot_id, d.zone, d.term = job_id, robot, self.zone, self.term
+        d.tick, d.cell = self.state.done[job_id][1], cell
+        return d
+
+    def on_job(self, job: m.job_t, now: float) -> list[Output]:
+        if not self.grid.on_map(job.cell):
+            if self.zone != 0:
+                return []
+            return [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.REFUSED_OFF_MAP,
+                                                            f"cell {job.cell} is off the {self.grid.height}x{self.grid.width} map"))]
+        if self.layout.owner(job.cell) != self.zone or not self._leased(now):
+            return []
+        if not self.grid.is_free(job.cell):
+            row, col = self.grid.coord(job.cell)
+            return [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.REFUSED_OBSTACLE,
+                                                            f"cell {job.cell} (x={col}, y={row}) is an obstacle"))]
+        z = self.state
+        if job.job_id in z.done:
+            out = [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.DUPLICATE, "done"))]
+            return out + [publish("DIRAC_JOB_DONE", self._job_done(job.job_id, z.done[job.job_id][0], job.cell))]
+        if job.job_id in z.pool:
+            return [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.DUPLICATE, "held"))]
+        self.new_jobs.setdefault(job.job_id, job)
+        return []
+
+    # ----------------------------------------------------------- inputs
+    def handle(self, topic: str, msg, now: float) -> list[Output]:
+        if topic == "ROUND_DONE":
+            if msg.zone != self.zone:
+                self.nbr_done[msg.zone] = max(self.nbr_done.get(msg.zone, -1), msg.tick)
+                return self._try_open(now)
+            return []
+        if getattr(msg, "zone", self.zone) != self.zone:
+            return []
+        if topic == "DB_UPDATE":
+            return self._on_state(msg, now)
+        if topic == "JOB_BID" and self.phase == COLLECT and msg.tick == self.tick:
+            self.bids.setdefault(msg.robot_id, {})[msg.job_id] = msg.cost
+        elif topic == "JOB_REPORT" and self.phase == COLLECT and msg.term == -1:
+            self.reports.setdefault(msg.job_id, msg.robot_id)
+        elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
+            if self.snapshot is not None and msg.digest == self.snapshot.digest:
+                self.acks[msg.robot_id] = msg
+                if all(s.robot_id in self.acks for s in self.snapshot.states):
+                    return self._complete(now, False)
+        elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
+            if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone \
+                    and snap_mod.newer(msg.snapshot, self.best):
+                self.best = msg.snapshot
+        elif topic == "JOIN":
+            return self._on_join(msg)
+        elif topic == "MANDATE" and msg.from_zone == self.zone:
+            if msg.mandate_id not in self.mandates_done:
+                self.mandates[msg.mandate_id] = msg
+        return []
+
+    def _on_state(self, s: m.agent_state_t, now: float) -> list[Output]:
+        if s.term != self.term:
+            return []
+        if s.robot_id in self.state.declared:  # back from the dead: its report is the truth
+            self.state.declared.discard(s.robot_id)
+            self.absent.pop(s.robot_id, None)
+        if self.phase == RECOVER and s.tick == self.tick:
+            self.states[s.robot_id] = s
+            if self.expected <= set(self.states):
+                self.deadline = now
+            return []
+        if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
+            self._early = getattr(self, "_early", {})
+            self._early[s.robot_id] = s
+            return []
+        if self.phase != COLLECT or s.tick != self.tick:
+            return []
+        if s.robot_id not in self.expected and not self.layout.in_band(self.zone, s.cell):
+            return []
+        self.states[s.robot_id] = s
+        return self._decide(now) if self._ready(now) else []
+
+    def _on_join(self, j: m.join_request_t) -> list[Output]:
+        if self.snapshot is None or self.phase == RECOVER:
+            return []
+        r = m.resync_response_t()
+        r.robot_id, r.zone, r.leader_id, r.term, r.tick = j.robot_id, self.zone, self.me, self.term, self.snapshot.tick
+        r.accepted, r.snapshot = True, self.snapshot
+        return [publish(zone_channel(self.zone, "RESYNC"), r)]
+
+    def on_lease(self, lease: m.lease_t, now: float) -> list[Output]:
+        if lease.zone == self.zone and lease.leader_id == self.me and lease.leader_term == self.term:
+            self.lease_until = max(self.lease_until, lease.stamp + self.cfg.lease_ms)
+            return self._try_open(now)
+        return []
+
+    def stop(self) -> None:
+        """Deposed (a newer term for the zone): never act again."""
+        self.stopped = True
+
+    # ----------------------------------------------------------- timers
+    def next_deadline(self) -> float:
+        t = min(self.resend_at, self.next_summary)
+        if self.phase in (COLLECT, EXECUTE, RECOVER):
+            t = min(t, self.deadline)
+        if self.phase == COLLECT and self.expected <= set(self.states):
+            t = min(t, self.opened_at + self.cfg.join_wait_ms)
+        return t
+
+    def on_timer(self, now: float) -> list[Output]:
+        if self.stopped:
+            return []
+        out: list[Output] = []
+        if now >= self.next_summary:
+            out.append(publish("DIRAC_ZONE_SUMMARY", self._summary(now)))
+            self.next_summary = now + self.cfg.summary_ms
+        if self.phase == RECOVER:
+            if now >= self.deadline:
+                out += self._end_recovery(now)
+                out += self._try_open(now)
+            elif now >= self.resend_at:
+                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
+                self.resend_at = now + self.cfg.retransmit_ms
+        elif self.phase == COLLECT:
+            if self._ready(now):
+                out += self._decide(now)
+            elif now >= self.deadline:  # no lease: wait for one (on_lease) or the next check
+                self.deadline = now + self.cfg.retransmit_ms
+            if self.phase == COLLECT and now >= self.resend_at:
+                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
+                self.resend_at = now + self.cfg.retransmit_ms
+        elif self.phase == EXECUTE:
+            if now >= self.deadline:
+                out += self._complete(now, True)
+            elif now >= self.resend_at:
+                out.append(publish(self._ch("SNAPSHOT"), self.snapshot))
+                self.resend_at = now + self.cfg.retransmit_ms
+        elif self.phase == WAIT:
+            out += self._try_open(now)
+            if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it
+                out.append(publish(self._ch("ROUND_DONE"), self._round_done()))
+                self.resend_at = now + 4 * self.cfg.retransmit_ms
+        if self.resend_at <= now:
+            self.resend_at = now + self.cfg.retransmit_ms
+        return out
+
+    def _summary(self, now: float) -> m.zone_summary_t:
+        z = self.state
+        s = m.zone_summary_t()
+        s.zone, s.leader_id, s.term, s.tick = self.zone, self.me, self.term, self.tick
+        members = self.snapshot.states if self.snapshot is not None and self.snapshot.zone == self.zone else []
+        home = [st for st in members if self.layout.owner(st.cell) == self.zone]
+        busy = {a.robot_id for a in z.assigned.values()}
+        idle = sorted(st.robot_id for st in home if st.status == m.agent_state_t.IDLE and st.robot_id not in busy)
+        s.population = len(home)
+        s.idle, s.idle_robots, s.n_idle = len(idle), idle, len(idle)
+        s.open_jobs = sum(1 for j in z.pool if j not in z.assigned)
+        s.assigned_jobs = sum(1 for j in z.assigned if j >= 0)
+        s.migrating = sum(1 for j in z.assigned if j < 0)
+        zone = self.layout.zones[self.zone]
+        best = min(((zone.centroid_dist4(*self.grid.coord(st.cell)), st.robot_id) for st in home), default=None)
+        s.candidate_id, s.candidate_dist4 = (best[1], best[0]) if best else (-1, -1)
+        s.leader_dist4 = zone.centroid_dist4(*self.grid.coord(self.my_cell()))
+        s.stamp = int(now)
+        return s
+
+
+def latest_members(s: m.zone_snapshot_t | None) -> list[int]:
+    return [] if s is None else [st.robot_id for st in s.states]

@@ -1,0 +1,203 @@
+"""One robot's node: its agent, the zones it leads, its vote and, when
+elected, the super-leader — behind one sans-I/O interface.
+
+    node.handle(channel, data, now) -> outputs
+    node.on_timer(now) -> outputs        (call at node.next_deadline())
+    node.on_move_done(tick, cell, ok, now) -> outputs
+
+Payloads arrive as bytes and are strictly decoded here (a bad one is
+dropped and counted in ``node.wire``); ``handle_msg`` takes an already
+decoded message (the simulator decodes a payload once for all receivers).
+Subscriptions follow the robot: ``Subscribe``/``Unsubscribe`` outputs
+whenever its zones or roles change.
+"""
+
+from __future__ import annotations
+
+import dirac_msgs as m
+
+from ..world.grid import Cell, Grid
+from ..world.zones import ZoneLayout
+from .agent import Agent
+from .config import ProtocolConfig
+from .io import Output, Subscribe, Unsubscribe
+from .jobs import CostFn
+from .leader import ZoneLeader
+from .planner import ZonePlanner
+from .superleader import VACANT, SuperLeader, Voter
+from .wire import WireStats, decode_counted, parse_channel, zone_channel
+
+GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
+LEADER_GLOBAL = ("DIRAC_JOBS", "DIRAC_LEASE")
+SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_JOBS")
+MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")
+
+
+class Node:
+    def __init__(
+        self, robot: int, cell: Cell, grid: Grid, layout: ZoneLayout, config: ProtocolConfig,
+        planner: ZonePlanner, cost: CostFn, roster: int, *, incarnation: int = 0, now: float = 0.0,
+        balance: bool = True,
+    ) -> None:
+        self.robot, self.grid, self.layout, self.cfg = robot, grid, layout, config
+        self.roster, self.balance = roster, balance
+        self.leaders: dict[int, tuple[int, int]] = {}  # zone -> (leader, term), VACANT zones left out
+        self.terms: dict[int, int] = {}  # zone -> highest leader term seen
+        self.agent = Agent(robot, cell, grid, layout, config, planner, cost, self.leaders, incarnation, now)
+        self.leading: dict[int, ZoneLeader] = {}
+        self.voter = Voter(robot, roster, config, now)
+        self.super: SuperLeader | None = None
+        self.super_term_seen = 0
+        self.wire = WireStats()
+        self.subs: set[str] = set()
+
+    # ----------------------------------------------------------- lifecycle
+    def start(self, now: float) -> list[Output]:
+        return self._resubscribe() + self.agent.start(now)
+
+    def wanted(self) -> set[str]:
+        want = set(GLOBAL_SUBS)
+        for z in self.agent.memberships():
+            want.update(zone_channel(z, t) for t in MEMBER_TOPICS)
+        for ldr in self.leading.values():
+            want.update(ldr.channels())
+            want.update(LEADER_GLOBAL)
+        if self.voter.candidate_term is not None or self.super is not None:
+            want.add("DIRAC_SUPER_VOTE")
+        if self.super is not None:
+            want.update(SUPER_SUBS)
+        return want
+
+    def _resubscribe(self) -> list[Output]:
+        want = self.wanted()
+        out: list[Output] = [Unsubscribe(c) for c in sorted(self.subs - want)]
+        out += [Subscribe(c) for c in sorted(want - self.subs)]
+        self.subs = want
+        return out
+
+    # ----------------------------------------------------------- inputs
+    def handle(self, channel: str, data: bytes, now: float) -> list[Output]:
+        msg = decode_counted(channel, data, self.wire)
+        return [] if msg is None else self.handle_msg(channel, msg, now)
+
+    def handle_msg(self, channel: str, msg, now: float) -> list[Output]:
+        zone, topic = parse_channel(channel)
+        if zone is None:
+            out = self._global(topic, msg, now)
+        else:
+            out = self._zone(zone, topic, msg, now)
+        return self._after(out)
+
+    def _zone(self, zone: int, topic: str, msg, now: float) -> list[Output]:
+        a = self.agent
+        if topic == "GLOBAL_TICK":
+            return a.on_tick(msg, now)
+        if topic == "SNAPSHOT":
+            return a.on_snapshot(msg, now)
+        out: list[Output] = []
+        if topic == "RESYNC" and msg.robot_id == self.robot and msg.leader_id != self.robot:
+            out += a.on_resync(msg, now)
+        if topic == "ROUND_DONE":
+            for ldr in self.leading.values():
+                if zone in self.layout.neighbours(ldr.zone):
+                    out += ldr.handle(topic, msg, now)
+            return out
+        ldr = self.leading.get(zone)
+        if ldr is not None:
+            out += ldr.handle(topic, msg, now)
+        return out
+
+    def _global(self, topic: str, msg, now: float) -> list[Output]:
+        if topic == "DIRAC_LEADER":
+            return self._on_leader(msg, now)
+        if topic == "DIRAC_SUPER_HEARTBEAT":
+            if msg.term >= self.super_term_seen:
+                self.super_term_seen = msg.term
+            if self.voter.on_heartbeat(msg, now) and self.super is not None and msg.robot_id != self.robot:
+                self.super = None  # a newer super-leader: step down
+            return []
+        if topic == "DIRAC_SUPER_VOTE_REQUEST":
+            return self.voter.on_request(msg, now)
+        if topic == "DIRAC_SUPER_VOTE":
+            out = self.voter.on_vote(msg, now)
+            self._maybe_become_super(now)
+            return out
+        if topic == "DIRAC_JOBS":
+            if self.super is not None:
+                self.super.on_job(msg, now)
+            return [o for ldr in list(self.leading.values()) for o in ldr.on_job(msg, now)]
+        if topic == "DIRAC_LEASE":
+            if msg.super_term < self.super_term_seen:
+                return []
+            ldr = self.leading.get(msg.zone)
+            return ldr.on_lease(msg, now) if ldr is not None else []
+        if self.super is not None:
+            if topic == "DIRAC_ZONE_SUMMARY":
+                return self.super.on_summary(msg, now)
+            if topic == "DIRAC_ELECTION":
+                return self.super.on_report(msg, now)
+        return []
+
+    def _on_leader(self, a: m.leader_assignment_t, now: float) -> list[Output]:
+        if a.super_term < self.super_term_seen or a.leader_term <= self.terms.get(a.zone, -1):
+            return []
+        self.super_term_seen = max(self.super_term_seen, a.super_term)
+        self.terms[a.zone] = a.leader_term
+        old = self.leading.pop(a.zone, None)
+        if old is not None:
+            old.stop()
+        if a.leader_id == VACANT:
+            self.leaders.pop(a.zone, None)
+            return []
+        self.leaders[a.zone] = (a.leader_id, a.leader_term)
+        if a.leader_id == self.robot:
+            self.leading[a.zone] = ZoneLeader(
+                a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
+                self.agent.latest.get(a.zone), self.agent.committed, now, lambda: self.agent.cell,
+            )
+        return []
+
+    def _maybe_become_super(self, now: float) -> None:
+        v = self.voter
+        if v.elected is not None and (self.super is None or self.super.term != v.elected):
+            self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance)
+
+    def on_move_done(self, tick: int, cell: Cell, ok: bool, now: float) -> list[Output]:
+        return self._after(self.agent.on_move_done(tick, cell, ok, now))
+
+    # ----------------------------------------------------------- timers
+    def next_deadline(self) -> float:
+        t = min(self.agent.next_deadline(), self.voter.deadline() if self.voter.elected is None else float("inf"))
+        for ldr in self.leading.values():
+            t = min(t, ldr.next_deadline())
+        if self.super is not None:
+            t = min(t, self.super.next_deadline())
+        return t
+
+    def on_timer(self, now: float) -> list[Output]:
+        out = self.agent.on_timer(now)
+        out += self.voter.on_timer(now)
+        self._maybe_become_super(now)
+        for z in sorted(self.leading):
+            out += self.leading[z].on_timer(now)
+        if self.super is not None:
+            if self.voter.elected != self.super.term:
+                self.super = None
+            else:
+                out += self.super.on_timer(now)
+        return self._after(out)
+
+    def _after(self, out: list[Output]) -> list[Output]:
+        """Subscriptions follow memberships and roles."""
+        if self.wanted() != self.subs:
+            out = out + self._resubscribe()
+        return out
+
+    # ----------------------------------------------------------- status
+    def status(self) -> dict:
+        a = self.agent
+        return {
+            "robot": self.robot, "cell": a.cell, "tick": a.committed, "status": a.status,
+            "job": a.job_id, "leads": sorted(self.leading), "super": self.super is not None,
+            "decoded": self.wire.decoded, "dropped": dict(self.wire.dropped),
+        }

@@ -1,0 +1,66 @@
+"""The agreed state of a zone round: building, digesting and reading a snapshot."""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Iterable, NamedTuple
+
+import dirac_msgs as m
+
+from ..world.grid import Cell
+
+
+def digest_of(snap: m.zone_snapshot_t) -> bytes:
+    """SHA-256 over the canonical encoding of everything but the digest."""
+    saved = snap.digest
+    snap.digest = bytes(32)
+    d = hashlib.sha256(snap.encode()).digest()
+    snap.digest = saved
+    return d
+
+
+def seal(snap: m.zone_snapshot_t) -> m.zone_snapshot_t:
+    snap.digest = digest_of(snap)
+    return snap
+
+
+def intact(snap: m.zone_snapshot_t) -> bool:
+    return snap.digest == digest_of(snap)
+
+
+class Blocked(NamedTuple):
+    robot: int
+    cell: Cell
+
+
+def build(
+    zone: int, leader: int, term: int, tick: int,
+    states: Iterable[m.agent_state_t], jobs: Iterable[m.job_t],
+    assignments: Iterable[m.job_assignment_t], blocked: Iterable[Blocked],
+    declared: Iterable[int], done: Iterable[tuple[int, int, int]],
+) -> m.zone_snapshot_t:
+    """A sealed snapshot; every list in canonical (sorted) order."""
+    s = m.zone_snapshot_t()
+    s.zone, s.leader_id, s.term, s.tick = zone, leader, term, tick
+    s.states = sorted(states, key=lambda a: a.robot_id)
+    s.jobs = sorted(jobs, key=lambda j: j.job_id)
+    s.assignments = sorted(assignments, key=lambda a: a.job_id)
+    b = sorted(set(blocked))
+    s.dead, s.dead_cells = [x.robot for x in b], [x.cell for x in b]
+    s.declared = sorted(set(declared))
+    d = sorted(done)
+    s.done_jobs, s.done_robots, s.done_ticks = [x[0] for x in d], [x[1] for x in d], [x[2] for x in d]
+    s.n_states, s.n_jobs, s.n_assignments = len(s.states), len(s.jobs), len(s.assignments)
+    s.n_dead, s.n_declared, s.n_done = len(s.dead), len(s.declared), len(s.done_jobs)
+    return seal(s)
+
+
+def blocked_cells(snap: m.zone_snapshot_t) -> frozenset[Cell]:
+    return frozenset(snap.dead_cells)
+
+
+def newer(a: m.zone_snapshot_t | None, b: m.zone_snapshot_t | None) -> bool:
+    """Is ``a`` a later agreed state than ``b``?"""
+    if a is None:
+        return False
+    return b is None or (a.tick, a.term) > (b.tick, b.term)

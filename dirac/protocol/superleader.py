@@ -1,0 +1,296 @@
+"""The super-leader: its election, its majority, zone-leader elections and
+load balancing.
+
+Election (every robot votes): a robot that hears no super-leader heartbeat
+for ``election_ms + robot id x election_stagger_ms`` stands for the next
+term; it wins with the votes of a majority of the fleet's roster. One vote
+per voter per term, so two super-leaders never act in one term, and a
+minority partition never elects one.
+
+Majority while acting: a super-leader heartbeats and renews zone-leader
+leases only while it hears from more than half of the roster (the home
+populations of the fresh zone summaries, plus leaderless robots' reports),
+so a super-leader cut off in a minority stops, and so do its zone leaders
+(``lease_ms`` later). A new super-leader waits ``lease_ms`` +
+``confidence_ms`` before acting, by which time every lease it did not
+grant has run out.
+
+Zone leaders: the live member closest to the centroid (ties: lower id),
+re-elected when the leader goes silent, or when another member has been
+closer for ``hysteresis`` summaries in a row (no flapping). A zone's new
+leader is named only once its old leader's lease has run out. Leader terms
+are ``super_term << 24 | n``: strictly increasing per zone across
+super-leaders.
+
+Balancing: a daisy chain. For each zone with more open jobs than idle
+robots, the nearest zone (zone hops) with idle robots to spare is told to
+send them one zone on toward it; the next zone passes them on.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import dirac_msgs as m
+
+from ..world.zones import ZoneLayout
+from .config import ProtocolConfig
+from .io import Output, publish
+from .wire import zone_channel
+
+VACANT = -1
+
+
+class Voter:
+    """Every robot's part in super-leader elections."""
+
+    def __init__(self, me: int, roster: int, config: ProtocolConfig, now: float) -> None:
+        self.me, self.roster, self.cfg = me, roster, config
+        self.term = 0
+        self.voted: dict[int, int] = {}
+        self.super_id: int | None = None
+        self.heard = now
+        self.candidate_term: int | None = None
+        self.votes: set[int] = set()
+        self.elected: int | None = None  # the term we won, if any
+
+    def deadline(self) -> float:
+        return self.heard + self.cfg.election_ms + self.me * self.cfg.election_stagger_ms
+
+    def on_timer(self, now: float) -> list[Output]:
+        if self.elected is not None or now < self.deadline():
+            return []
+        self.term += 1
+        self.candidate_term = self.term
+        self.voted[self.term] = self.me
+        self.votes = {self.me}
+        self.heard = now  # retry after another timeout if this one fails
+        r = m.super_vote_request_t()
+        r.candidate_id, r.super_term, r.last_applied = self.me, self.term, 0
+        return [publish("DIRAC_SUPER_VOTE_REQUEST", r)] + self._check_won(now)
+
+    def on_request(self, r: m.super_vote_request_t, now: float) -> list[Output]:
+        if r.super_term < self.term or r.candidate_id == self.me:
+            return []
+        if r.super_term > self.term:
+            self.term, self.elected, self.candidate_term = r.super_term, None, None
+        if self.voted.get(r.super_term, r.candidate_id) != r.candidate_id:
+            return []
+        self.voted[r.super_term] = r.candidate_id
+        self.heard = now  # an election is on: do not stand against it at once
+        v = m.super_vote_t()
+        v.voter_id, v.candidate_id, v.super_term, v.granted = self.me, r.candidate_id, r.super_term, True
+        return [publish("DIRAC_SUPER_VOTE", v)]
+
+    def on_vote(self, v: m.super_vote_t, now: float) -> list[Output]:
+        if v.candidate_id != self.me or v.super_term != self.candidate_term or not v.granted:
+            return []
+        self.votes.add(v.voter_id)
+        return self._check_won(now)
+
+    def _check_won(self, now: float) -> list[Output]:
+        if self.candidate_term is not None and 2 * len(self.votes) > self.roster:
+            self.elected, self.candidate_term = self.term, None
+            self.super_id = self.me
+        return []
+
+    def on_heartbeat(self, h: m.heartbeat_t, now: float) -> bool:
+        """True when it is a live super-leader's (ours or another's)."""
+        if h.term < self.term or (h.term == self.term and self.elected is not None and h.robot_id != self.me):
+            return False
+        if h.term > self.term:
+            self.term, self.elected, self.candidate_term = h.term, None, None
+        self.super_id, self.heard = h.robot_id, now
+        return True
+
+
+class SuperLeader:
+    """The super-leader's decisions for one term."""
+
+    def __init__(self, me: int, term: int, roster: int, layout: ZoneLayout, config: ProtocolConfig,
+                 now: float, balance: bool = True) -> None:
+        self.me, self.term, self.roster = me, term, roster
+        self.layout, self.cfg, self.balance = layout, config, balance
+        self.elected_at = now
+        self.grace_until = now + config.lease_ms + config.confidence_ms
+        self.summaries: dict[int, tuple[m.zone_summary_t, float]] = {}
+        self.reports: dict[int, dict[int, tuple[int, float]]] = {}
+        self.reporters: dict[int, float] = {}
+        self.leaders: dict[int, tuple[int, int]] = {}  # zone -> (leader, leader term)
+        self.leased: dict[int, float] = {}  # zone -> last lease sent to its leader
+        self.better: dict[int, int] = {}  # zone -> summaries in a row a candidate led
+        self.wanted: dict[int, float] = {}  # leaderless zone -> last time a job for it came
+        self.seq = 0
+        self.next_beat = now
+        self.next_balance = now + config.balance_ms
+        self.beats = 0
+        self.stats = {"leader_changes": 0, "mandates": 0}
+
+    def _next_id(self) -> int:
+        self.seq += 1
+        return (self.term << 24) | self.seq
+
+    def confident(self, now: float) -> bool:
+        w = self.cfg.confidence_ms
+        heard = sum(s.population for s, t in self.summaries.values()
+                    if now - t <= w and self.leaders.get(s.zone) == (s.leader_id, s.term))
+        heard += sum(1 for t in self.reporters.values() if now - t <= w)
+        return now < self.elected_at + w or 2 * heard > self.roster
+
+    # ----------------------------------------------------------- inputs
+    def on_summary(self, s: m.zone_summary_t, now: float) -> list[Output]:
+        cur = self.leaders.get(s.zone)
+        if cur is None or s.term > cur[1]:  # learnt after a failover
+            self.leaders[s.zone] = cur = (s.leader_id, s.term)
+        if cur != (s.leader_id, s.term):
+            return []
+        self.summaries[s.zone] = (s, now)
+        if s.candidate_id >= 0 and s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4:
+            self.better[s.zone] = self.better.get(s.zone, 0) + 1
+        else:
+            self.better[s.zone] = 0
+        if now < self.grace_until or not self.confident(now) or self.better[s.zone] >= self.cfg.hysteresis:
+            return []
+        lease = m.lease_t()
+        lease.super_term, lease.super_leader_id, lease.zone = self.term, self.me, s.zone
+        lease.leader_id, lease.leader_term, lease.stamp = s.leader_id, s.term, s.stamp
+        self.leased[s.zone] = now
+        return [publish("DIRAC_LEASE", lease)]
+
+    def on_job(self, job: m.job_t, now: float) -> None:
+        """A job for a zone with no leader: that zone needs one (an
+        outsider if nobody is there), so the job is held and robots are
+        sent toward it."""
+        if 0 <= job.cell < self.layout.height * self.layout.width:
+            z = self.layout.owner(job.cell)
+            if self.leaders.get(z, (VACANT, 0))[0] == VACANT:
+                self.wanted[z] = now
+
+    def on_report(self, r: m.election_report_t, now: float) -> list[Output]:
+        self.reports.setdefault(r.zone, {})[r.robot_id] = (r.centroid_dist4, now)
+        self.reporters[r.robot_id] = now
+        return []
+
+    # ----------------------------------------------------------- timers
+    def next_deadline(self) -> float:
+        return self.next_beat
+
+    def on_timer(self, now: float) -> list[Output]:
+        if now < self.next_beat:
+            return []
+        self.next_beat = now + self.cfg.heartbeat_ms
+        if not self.confident(now):
+            return []
+        h = m.heartbeat_t()
+        h.robot_id, h.role, h.zone, h.term, h.waiting_on_zone = self.me, m.heartbeat_t.SUPER_LEADER, -1, self.term, -1
+        out: list[Output] = [publish("DIRAC_SUPER_HEARTBEAT", h)]
+        self.beats += 1
+        if self.beats % 5 == 0:  # assignments again, for those that missed them
+            out += [publish("DIRAC_LEADER", self._assignment(z, l, t)) for z, (l, t) in sorted(self.leaders.items())]
+        if now >= self.grace_until:
+            out += self._elect(now)
+            if self.balance and now >= self.next_balance:
+                self.next_balance = now + self.cfg.balance_ms
+                out += self._balance(now)
+        return out
+
+    def _assignment(self, zone: int, leader: int, term: int) -> m.leader_assignment_t:
+        a = m.leader_assignment_t()
+        a.super_term, a.super_leader_id, a.zone, a.leader_id, a.leader_term = self.term, self.me, zone, leader, term
+        return a
+
+    def _elect(self, now: float) -> list[Output]:
+        out: list[Output] = []
+        fresh = 2 * self.cfg.report_ms
+        for z in range(len(self.layout)):
+            cur = self.leaders.get(z)
+            summary = self.summaries.get(z)
+            silent = cur is None or cur[0] == VACANT or summary is None \
+                or now - summary[1] > self.cfg.leader_timeout_ms
+            if not silent and self.better.get(z, 0) < self.cfg.hysteresis:
+                continue
+            if cur is not None and cur[0] != VACANT and now < self.leased.get(z, -1e18) + self.cfg.lease_ms:
+                continue  # the old leader may still act
+            cands = [(d, r) for r, (d, t) in self.reports.get(z, {}).items() if now - t <= fresh]
+            if summary is not None and not silent and summary[0].candidate_id >= 0:
+                cands.append((summary[0].candidate_dist4, summary[0].candidate_id))
+            if silent and cur is not None:
+                cands = [c for c in cands if c[1] != cur[0]]
+            if not cands and z in self.wanted and now - self.wanted[z] <= 4 * self.cfg.report_ms:
+                outsider = self._nearest_leader(z, now)
+                if outsider is not None:
+                    cands = [(1 << 62, outsider)]
+            if not cands:
+                if silent and cur is not None and cur[0] != VACANT and summary is not None:
+                    out.append(self._name(z, VACANT))  # nobody there: neighbours stop waiting on it
+                continue
+            out.append(self._name(z, min(cands)[1]))
+        return out
+
+    def _nearest_leader(self, zone: int, now: float) -> int | None:
+        """The live leader of the zone nearest to ``zone`` (zone hops, then id)."""
+        seen, q = {zone}, deque([zone])
+        while q:
+            ring = sorted(q)
+            q.clear()
+            for z in ring:
+                s = self.summaries.get(z)
+                if z != zone and s is not None and now - s[1] <= self.cfg.leader_timeout_ms:
+                    return s[0].leader_id
+            for z in ring:
+                for n in self.layout.neighbours(z):
+                    if n not in seen and self._adjacent(z, n):
+                        seen.add(n)
+                        q.append(n)
+        return None
+
+    def _name(self, zone: int, leader: int) -> Output:
+        term = self._next_id()
+        self.leaders[zone] = (leader, term)
+        self.summaries.pop(zone, None)
+        self.reports.pop(zone, None)
+        self.wanted.pop(zone, None)
+        self.better[zone] = 0
+        self.stats["leader_changes"] += 1
+        return publish("DIRAC_LEADER", self._assignment(zone, leader, term))
+
+    def _balance(self, now: float) -> list[Output]:
+        fresh = {z: s for z, (s, t) in self.summaries.items() if now - t <= 2 * self.cfg.confidence_ms}
+        spare = {z: s.idle - s.open_jobs for z, s in fresh.items() if s.idle > s.open_jobs}
+        need = sorted(((s.open_jobs - s.idle - s.migrating, z) for z, s in fresh.items()), reverse=True)
+        out: list[Output] = []
+        for gap, z in need:
+            if gap <= 0:
+                break
+            path = self._nearest_spare(z, spare)
+            if path is None:
+                continue
+            src, nxt = path
+            count = min(gap, spare[src])
+            spare[src] -= count
+            mm = m.migration_mandate_t()
+            mm.super_term, mm.super_leader_id, mm.mandate_id = self.term, self.me, self._next_id()
+            mm.from_zone, mm.to_zone, mm.count = src, nxt, count
+            self.stats["mandates"] += 1
+            out.append(publish(zone_channel(src, "MANDATE"), mm))
+        return out
+
+    def _nearest_spare(self, target: int, spare: dict[int, int]) -> tuple[int, int] | None:
+        """(zone with idle robots to spare nearest to ``target``, its next zone toward it)."""
+        prev = {target: target}
+        q = deque([target])
+        while q:
+            z = q.popleft()
+            if spare.get(z, 0) > 0 and z != target:
+                return z, prev[z]
+            for n in self.layout.neighbours(z):
+                if n not in prev and self._adjacent(z, n):
+                    prev[n] = z
+                    q.append(n)
+        return None
+
+    def _adjacent(self, a: int, b: int) -> bool:
+        """Zones that share a side (a daisy chain steps side to side)."""
+        ra, ca = divmod(a, self.layout.cols)
+        rb, cb = divmod(b, self.layout.cols)
+        return abs(ra - rb) + abs(ca - cb) == 1

@@ -1,0 +1,438 @@
+"""The seeded fleet simulator: every robot's node, the job controller and
+the world in one process, over a simulated network, on a simulated clock.
+
+Events run in (time, sequence) order; nothing waits for real time. The
+world (``sim_backend.world``) is the ground truth and the safety monitor;
+the controller's records are the ground truth of jobs.
+
+Shortcuts (``share=True``, the default; printed in the output): a payload
+is decoded once per publication and the decoded message handed to every
+receiver, and the robots share one ``ZonePlanner`` that resolves each
+(zone, tick, digest) once. Every payload is still encoded by its sender
+and strictly decoded. With ``share=False`` each robot decodes its own
+copy and runs its own planner; the digest is the same (a test checks).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import heapq
+import time as wallclock
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from sim_backend.world import World
+
+from ..controller import JobController, JobSpec
+from ..planning.decision import PlannerConfig
+from ..protocol.config import ProtocolConfig
+from ..protocol.io import Move, Publish, Subscribe, Unsubscribe
+from ..protocol.jobs import path_cost
+from ..protocol.node import Node
+from ..protocol.planner import ZonePlanner
+from ..protocol.wire import DecodeError, decode, parse_channel
+from ..world.distance import Distances
+from ..world.grid import Cell, Grid
+from ..world.zones import ZoneLayout
+from .faults import FaultEvent, FaultPlan
+from .network import SimNetwork
+
+CONTROLLER = JobController.NODE
+Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
+
+
+@dataclass
+class Scenario:
+    grid: Grid
+    layout: ZoneLayout
+    starts: list[Cell]
+    jobs: list[JobSpec]
+    seed: int = 0
+    faults: FaultPlan = field(default_factory=FaultPlan)
+    balance: bool = True
+    max_ticks: int = 2000
+    step_ms: float = 100.0
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig.lifelong)
+    share: bool = True
+
+
+def random_starts(grid: Grid, n: int, rng: np.random.Generator) -> list[Cell]:
+    free = grid.free_cells()
+    if n > len(free):
+        raise ValueError(f"{n} robots do not fit the map's {len(free)} free cells")
+    return [int(c) for c in rng.choice(free, size=n, replace=False)]
+
+
+class FleetSim:
+    def __init__(self, sc: Scenario, progress: Progress | None = None) -> None:
+        self.sc, self.progress = sc, progress
+        self.n = len(sc.starts)
+        self.rng = np.random.default_rng([sc.seed, 7])
+        self.world = World(sc.grid, dict(enumerate(sc.starts)), step_ms=sc.step_ms,
+                           follow_timeout_ms=4 * sc.step_ms)
+        self.net = SimNetwork(sc.seed, sc.faults.link)
+        self.distances = Distances(sc.grid)
+        self.cost = path_cost(self.distances)
+        self.shared = ZonePlanner(sc.grid, sc.layout, sc.planner, self.distances, cache=4096) if sc.share else None
+        self.controller = JobController(sc.grid, sc.jobs)
+        self.now = 0.0
+        self.seq = 0
+        self.events: list = []  # (time, seq, kind, a, b, c)
+        self.timers: list = []  # (time, seq, node)
+        self.scheduled: dict[int, float] = {}
+        self.nodes: dict[int, Node] = {}
+        self.incarnation = [0] * self.n
+        self.crashed: set[int] = set()
+        self.max_tick = -1
+        self.tick_times: list[float] = []  # time the fleet first reached each tick
+        self.digests: dict[tuple[int, int], set[bytes]] = {}
+        self.digest_splits = 0
+        self.leader_of: dict[int, int] = {}
+        self.leader_changes = 0
+        self.super_terms: set[int] = set()
+        self.supers_by_term: dict[int, set[int]] = {}
+        self.fault_log: list[str] = []
+        self.pending_faults = sorted(sc.faults.events, key=lambda e: e.sort_key())
+        self.open_windows: list[tuple[FaultEvent, float]] = []
+        self.healed_at_tick = 0
+        for ch in ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS"):
+            self.net.subscribe(CONTROLLER, ch)
+        for r in range(self.n):
+            self._spawn(r)
+
+    # ----------------------------------------------------------- nodes
+    def _spawn(self, r: int) -> None:
+        sc = self.sc
+        planner = self.shared or ZonePlanner(sc.grid, sc.layout, sc.planner, self.distances)
+        node = Node(r, self.world.cell_of(r), sc.grid, sc.layout, sc.protocol, planner, self.cost, self.n,
+                    incarnation=self.incarnation[r], now=self.now, balance=sc.balance)
+        self.nodes[r] = node
+        self._apply(r, node.start(self.now))
+        self._reschedule(r)
+
+    def _crash(self, r: int, why: str) -> None:
+        if r in self.crashed or r not in self.nodes:
+            return
+        del self.nodes[r]
+        self.crashed.add(r)
+        self.net.unsubscribe_all(r)
+        self.scheduled.pop(r, None)
+        self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: crash robot {r} ({why})")
+
+    def _restart(self, r: int) -> None:
+        if r not in self.crashed:
+            return
+        self.crashed.discard(r)
+        self.incarnation[r] += 1
+        self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: restart robot {r}")
+        self._spawn(r)
+
+    def _reschedule(self, r: int) -> None:
+        node = self.nodes.get(r)
+        if node is None:
+            return
+        t = max(node.next_deadline(), self.now)
+        if self.scheduled.get(r) != t:
+            self.scheduled[r] = t
+            self.seq += 1
+            heapq.heappush(self.timers, (t, self.seq, r))
+
+    # ----------------------------------------------------------- outputs
+    def _apply(self, src: int, outputs) -> None:
+        for o in outputs:
+            if isinstance(o, Publish):
+                self._publish(src, o)
+            elif isinstance(o, Move):
+                self.world.command(self.now, o.robot, o.tick, o.cell)
+            elif isinstance(o, Subscribe):
+                self.net.subscribe(src, o.channel)
+            elif isinstance(o, Unsubscribe):
+                self.net.unsubscribe(src, o.channel)
+
+    def _publish(self, src: int, p: Publish) -> None:
+        msg = None
+        if self.sc.share:
+            try:
+                msg = decode(p.channel, p.data)
+            except DecodeError:
+                msg = None
+        self._observe(src, p.channel, p.data)
+        for d in self.net.send(self.now, src, p.channel, p.data):
+            self.seq += 1
+            heapq.heappush(self.events, (d.time, self.seq, d.dst, d.channel, d.data, msg))
+
+    def _observe(self, src: int, channel: str, data: bytes) -> None:
+        """The simulator's own view of what was said: invariants and counts."""
+        zone, topic = parse_channel(channel)
+        if topic == "TICK_ACK":
+            a = decode(channel, data)
+            s = self.digests.setdefault((a.zone, a.tick), set())
+            s.add(bytes(a.digest))
+            if len(s) == 2:
+                self.digest_splits += 1
+        elif topic == "DIRAC_LEADER":
+            a = decode(channel, data)
+            prev = self.leader_of.get(a.zone)
+            if prev != a.leader_id:
+                if prev is not None:
+                    self.leader_changes += 1
+                self.leader_of[a.zone] = a.leader_id
+        elif topic == "DIRAC_SUPER_HEARTBEAT":
+            h = decode(channel, data)
+            self.super_terms.add(h.term)
+            self.supers_by_term.setdefault(h.term, set()).add(h.robot_id)
+
+    # ----------------------------------------------------------- the loop
+    def run(self) -> "SimResult":
+        start = wallclock.perf_counter()
+        sc = self.sc
+        time_limit = sc.max_ticks * sc.step_ms * 20 + 60_000
+        self._apply(CONTROLLER, self.controller.on_timer(0.0))
+        while True:
+            t = self._next_time()
+            if t is None or t > time_limit:
+                break
+            self.now = t
+            self._faults()
+            self._step()
+            if self.controller.done() or self.max_tick >= sc.max_ticks:
+                break
+        return self._result(wallclock.perf_counter() - start)
+
+    def _next_time(self) -> float | None:
+        cands = []
+        while self.timers and self.scheduled.get(self.timers[0][2]) != self.timers[0][0]:
+            heapq.heappop(self.timers)  # stale entry
+        if self.timers:
+            cands.append(self.timers[0][0])
+        if self.events:
+            cands.append(self.events[0][0])
+        w = self.world.next_event_time()
+        if w is not None:
+            cands.append(w)
+        c = self.controller.deadline()
+        if c is not None:
+            cands.append(c)
+        return min(cands) if cands else None
+
+    def _step(self) -> None:
+        now = self.now
+        touched: set[int] = set()
+        for fb in self.world.poll(now):
+            node = self.nodes.get(fb.robot)
+            if node is not None:
+                self._apply(fb.robot, node.on_move_done(fb.tick, fb.cell, fb.ok, now))
+                touched.add(fb.robot)
+            if fb.tick > self.max_tick and fb.ok:
+                self._advance(fb.tick)
+        while self.events and self.events[0][0] <= now:
+            _, _, dst, channel, data, msg = heapq.heappop(self.events)
+            if dst == CONTROLLER:
+                self._apply(CONTROLLER, self.controller.handle(channel, data, now))
+                continue
+            node = self.nodes.get(dst)
+            if node is None:
+                continue
+            out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
+            self._apply(dst, out)
+            touched.add(dst)
+        while self.timers and self.timers[0][0] <= now:
+            _, _, r = heapq.heappop(self.timers)
+            if self.scheduled.get(r) is None or self.scheduled[r] > now:
+                continue
+            del self.scheduled[r]
+            node = self.nodes.get(r)
+            if node is not None:
+                self._apply(r, node.on_timer(now))
+                touched.add(r)
+        c = self.controller.deadline()
+        if c is not None and c <= now:
+            self._apply(CONTROLLER, self.controller.on_timer(now))
+        for r in sorted(touched):
+            self._reschedule(r)
+
+    def _advance(self, tick: int) -> None:
+        while self.max_tick < tick:
+            self.max_tick += 1
+            self.tick_times.append(self.now)
+        if self.progress and tick % 50 == 0:
+            s = self.controller.summary()
+            self.progress(tick, s["jobs_done"], len(self.sc.jobs))
+
+    # ----------------------------------------------------------- faults
+    def _due(self, tick: int) -> bool:
+        return self.max_tick >= tick or self.now >= tick * self.sc.step_ms * 4
+
+    def _faults(self) -> None:
+        while self.pending_faults and self._due(self.pending_faults[0].at):
+            self._start_fault(self.pending_faults.pop(0))
+        for ev, _ in list(self.open_windows):
+            if self._due(ev.until):
+                self.open_windows.remove((ev, 0.0))
+                self._end_fault(ev)
+
+    def _start_fault(self, ev: FaultEvent) -> None:
+        kind = ev.kind
+        if kind == "crash":
+            self._crash(_robot(ev.target), "crash")
+        elif kind == "crash-leader":
+            r = self._leader(ev.target)
+            if r is not None:
+                self._crash(r, f"leader of {ev.target or 'the busiest zone'}")
+        elif kind == "crash-super":
+            r = self._super()
+            if r is not None:
+                self._crash(r, "super-leader")
+        elif kind == "crash-random":
+            alive = sorted(self.nodes)
+            k = min(int(ev.value or 1), len(alive))
+            for r in sorted(int(x) for x in self.rng.choice(alive, size=k, replace=False)):
+                self._crash(r, "random")
+        elif kind == "restart":
+            for r in ([_robot(ev.target)] if ev.target else sorted(self.crashed)):
+                self._restart(r)
+        elif kind == "partition":
+            group = self._group(ev.target)
+            self.net.partition([group])
+            self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: partition {sorted(group)}")
+            self.open_windows.append((ev, 0.0))
+        elif kind == "lossburst":
+            from dataclasses import replace
+            self.net.set_link(replace(self.sc.faults.link, loss=float(ev.value)))
+            self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: loss {ev.value}")
+            self.open_windows.append((ev, 0.0))
+
+    def _end_fault(self, ev: FaultEvent) -> None:
+        if ev.kind == "partition":
+            self.net.partition(None)
+        elif ev.kind == "lossburst":
+            self.net.set_link(self.sc.faults.link)
+        self.healed_at_tick = max(self.healed_at_tick, self.max_tick)
+        self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: {ev.kind} healed")
+
+    def _leader(self, target: str | None) -> int | None:
+        if target is not None:
+            return self.leader_of.get(_zone(target))
+        pop: dict[int, int] = {}
+        for r in sorted(self.nodes):
+            z = self.sc.layout.owner(self.world.cell_of(r))
+            pop[z] = pop.get(z, 0) + 1
+        for z, _ in sorted(pop.items(), key=lambda x: (-x[1], x[0])):
+            if self.leader_of.get(z, -1) in self.nodes:
+                return self.leader_of[z]
+        return None
+
+    def _super(self) -> int | None:
+        for r in sorted(self.nodes):
+            if self.nodes[r].super is not None:
+                return r
+        return None
+
+    def _group(self, target: str | None) -> set[int]:
+        if target is None:
+            return set()
+        if target.startswith("leader="):
+            r = self._leader(target[7:])
+            return set() if r is None else {r}
+        if target.startswith("zone"):
+            z = _zone(target)
+            return {r for r in range(self.n) if self.sc.layout.owner(self.world.cell_of(r)) == z}
+        return {_robot(x) for x in target.split("+")}
+
+    # ----------------------------------------------------------- results
+    def _result(self, wall: float) -> "SimResult":
+        return SimResult.of(self, wall)
+
+
+def _robot(target: str | None) -> int:
+    return int(str(target).removeprefix("robot"))
+
+
+def _zone(target: str) -> int:
+    return int(target.removeprefix("zone"))
+
+
+@dataclass
+class SimResult:
+    summary: dict
+    fault_log: list[str]
+
+    @classmethod
+    def of(cls, sim: FleetSim, wall: float) -> "SimResult":
+        sc, ctl = sim.sc, sim.controller
+        recs = ctl.records()
+        s = ctl.summary()
+        ticks = max(sim.max_tick, 0)
+        done = [(j, r.done) for j, r in recs.items() if r.done is not None]
+        lat = [sim.tick_at(d.ms) - sim.tick_at(recs[j].published_ms) for j, d in done]
+        lost = sim.lost_jobs()
+        h = hashlib.sha256(sim.world.digest().encode())
+        for j, d in done:
+            h.update(f"{j}:{d.robot}:{d.tick};".encode())
+        stats = sim.net.stats
+        robot_ticks = max(1, sim.n * max(ticks, 1))
+        summary = {
+            "agents": sim.n, "zones": len(sc.layout), "seed": sc.seed, "faults": str(sc.faults),
+            "balance": sc.balance,
+            "jobs_published": s["jobs_published"], "jobs_done": s["jobs_done"], "jobs_lost": len(lost),
+            "jobs_duplicated": s["jobs_duplicated"], "jobs_open": s["jobs_open"],
+            "collisions": sim.world.collisions(), "ticks": ticks,
+            "makespan": max((d.tick for _, d in done), default=0),
+            "mean_job_latency": float(np.mean(lat)) if lat else None,
+            "p95_job_latency": float(np.percentile(lat, 95)) if lat else None,
+            "leader_changes": sim.leader_changes,
+            "super_leader_changes": max(0, len(sim.super_terms) - 1),
+            "two_supers_in_a_term": sum(1 for v in sim.supers_by_term.values() if len(v) > 1),
+            "digest_splits": sim.digest_splits,
+            "messages_per_robot_per_tick": stats.messages / robot_ticks,
+            "bytes_per_robot_per_tick": stats.bytes / robot_ticks,
+            "sim_ms": sim.now, "wall_s": wall, "ticks_per_s": ticks / wall if wall > 0 else None,
+            "shortcuts": "decode once per publication, one shared planner" if sc.share else "none",
+            "digest": h.hexdigest(),
+        }
+        return cls(summary, sim.fault_log)
+
+    @property
+    def violations(self) -> dict[str, int]:
+        s = self.summary
+        return {k: s[k] for k in ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits",
+                                  "two_supers_in_a_term") if s[k]}
+
+
+def _tick_at(sim: FleetSim, ms: float | None) -> int:
+    import bisect
+    if ms is None:
+        return 0
+    return bisect.bisect_right(sim.tick_times, ms) - 1
+
+
+def _lost_jobs(sim: FleetSim) -> list[int]:
+    """Jobs a leader took (acked or assigned) that are neither done nor in the
+    freshest agreed state of their zone held by any live robot."""
+    freshest: dict[int, object] = {}
+    for node in sim.nodes.values():
+        for z, snap in node.agent.latest.items():
+            cur = freshest.get(z)
+            if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
+                freshest[z] = snap
+        for z, ldr in node.leading.items():
+            snap = ldr.snapshot
+            if snap is not None and snap.zone == z:
+                cur = freshest.get(z)
+                if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
+                    freshest[z] = snap
+    held = {j.job_id for s in freshest.values() for j in s.jobs}
+    held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.new_jobs}
+    lost = []
+    for j, r in sim.controller.records().items():
+        taken = r.acked_ms is not None or r.assignments
+        if taken and r.done is None and r.refused is None and j not in held:
+            lost.append(j)
+    return lost
+
+
+FleetSim.tick_at = _tick_at  # type: ignore[attr-defined]
+FleetSim.lost_jobs = _lost_jobs  # type: ignore[attr-defined]
