@@ -164,11 +164,19 @@ class JobController:
 
     NODE = -1  # its node id on the network
 
-    def __init__(self, grid: Grid, jobs: Sequence[JobSpec], retransmit_ms: float = 200.0):
+    def __init__(self, grid: Grid, jobs: Sequence[JobSpec], retransmit_ms: float = 200.0,
+                 poll_ms: float = 2000.0):
         if not (math.isfinite(retransmit_ms) and retransmit_ms > 0):
             raise ValueError(f"retransmit_ms must be a positive number, got {retransmit_ms}")
+        if not poll_ms > 0:  # math.inf: never poll
+            raise ValueError(f"poll_ms must be a positive number, got {poll_ms}")
         self.grid = grid
         self.retransmit_ms = float(retransmit_ms)
+        # a held job not yet done is published again this often: its leader
+        # answers with the completion if the confirmation was lost
+        self.poll_ms = float(poll_ms)
+        self._deadline: float | None = None
+        self._dirty = True
         states: dict[int, _State] = {}
         for job in jobs:
             check_job(grid, job)
@@ -184,26 +192,35 @@ class JobController:
     def deadline(self) -> float | None:
         """When on_timer must next be called: the next release or retransmission
         (possibly already past); None when nothing is pending."""
-        times = []
-        for s in self._jobs.values():
-            if s.published_ms is None:
-                times.append(s.job.release_ms)
-            elif not s.held:
-                times.append(s.last_sent_ms + self.retransmit_ms)
-        return min(times) if times else None
+        if self._dirty:
+            times = [self._due(s) for s in self._jobs.values()]
+            times = [t for t in times if t is not None]
+            self._deadline = min(times) if times else None
+            self._dirty = False
+        return self._deadline
+
+    def _due(self, s: _State) -> float | None:
+        if s.published_ms is None:
+            return s.job.release_ms
+        if not s.held:
+            return s.last_sent_ms + self.retransmit_ms
+        if s.done is None and s.refused is None and math.isfinite(self.poll_ms):
+            return s.last_sent_ms + self.poll_ms
+        return None
 
     def on_timer(self, now: float) -> list[Publish]:
         """Publish every job whose release time has come (attempt 0) and
         retransmit every job not yet held whose last send is at least
         ``retransmit_ms`` old (attempt + 1), in job-id order."""
         out: list[Publish] = []
+        self._dirty = True
         for s in self._jobs.values():
+            due = self._due(s)
+            if due is None or now < due:
+                continue
             if s.published_ms is None:
-                if now >= s.job.release_ms:
-                    s.published_ms = now
-                    out.append(self._send(s, now))
-            elif not s.held and now >= s.last_sent_ms + self.retransmit_ms:
-                out.append(self._send(s, now))
+                s.published_ms = now
+            out.append(self._send(s, now))
         return out
 
     def _send(self, s: _State, now: float) -> Publish:
@@ -231,6 +248,7 @@ class JobController:
         msg = decode_counted(channel, data, self.wire)
         if msg is not None:
             handler(msg, now)
+            self._dirty = True
         return []
 
     def _count(self, reason: str) -> None:

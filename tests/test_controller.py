@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import dirac_msgs as m
 import numpy as np
 import pytest
@@ -79,7 +80,7 @@ def test_retransmit_ms_must_be_positive(bad: float) -> None:
 
 
 def test_no_jobs_is_done_at_once() -> None:
-    c = JobController(GRID, [])
+    c = JobController(GRID, [], poll_ms=math.inf)
     assert c.deadline() is None and c.on_timer(0.0) == [] and c.done()
 
 
@@ -87,7 +88,7 @@ def test_no_jobs_is_done_at_once() -> None:
 
 
 def test_released_at_release_ms_only() -> None:
-    c = JobController(GRID, [JobSpec(0, 6, priority=2, release_ms=50.0)])
+    c = JobController(GRID, [JobSpec(0, 6, priority=2, release_ms=50.0)], poll_ms=math.inf)
     assert c.deadline() == 50.0
     assert c.on_timer(0.0) == [] and c.on_timer(49.9) == []
     assert sent(c.on_timer(50.0)) == [(0, 6, 2, 0)]
@@ -96,20 +97,20 @@ def test_released_at_release_ms_only() -> None:
 
 
 def test_late_timer_publishes_at_now() -> None:
-    c = JobController(GRID, [JobSpec(0, 6, release_ms=50.0)])
+    c = JobController(GRID, [JobSpec(0, 6, release_ms=50.0)], poll_ms=math.inf)
     assert sent(c.on_timer(80.0)) == [(0, 6, 0, 0)]
     assert c.records()[0].published_ms == 80.0
     assert c.deadline() == 280.0
 
 
 def test_jobs_go_out_in_id_order_whatever_the_input_order() -> None:
-    c = JobController(GRID, [JobSpec(9, 1), JobSpec(3, 2), JobSpec(5, 3)])
+    c = JobController(GRID, [JobSpec(9, 1), JobSpec(3, 2), JobSpec(5, 3)], poll_ms=math.inf)
     assert [j[0] for j in sent(c.on_timer(0.0))] == [3, 5, 9]
     assert list(c.records()) == [3, 5, 9]
 
 
 def test_retransmitted_every_period_until_accepted() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)], retransmit_ms=200.0)
+    c = JobController(GRID, [JobSpec(0, 6)], retransmit_ms=200.0, poll_ms=math.inf)
     assert sent(c.on_timer(0.0)) == [(0, 6, 0, 0)]
     assert c.deadline() == 200.0
     assert c.on_timer(199.0) == []
@@ -126,7 +127,7 @@ def test_retransmitted_every_period_until_accepted() -> None:
 
 
 def test_calling_at_deadline_always_fires_despite_float_rounding() -> None:
-    c = JobController(GRID, [JobSpec(0, 6, release_ms=0.1)], retransmit_ms=0.2)
+    c = JobController(GRID, [JobSpec(0, 6, release_ms=0.1)], retransmit_ms=0.2, poll_ms=math.inf)
     for _ in range(20):
         d = c.deadline()
         assert d is not None and len(c.on_timer(d)) == 1
@@ -134,7 +135,7 @@ def test_calling_at_deadline_always_fires_despite_float_rounding() -> None:
 
 
 def test_duplicate_ack_also_stops_retransmission() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.on_timer(200.0)
     c.handle(ACK, ack(0, m.job_ack_t.DUPLICATE), 210.0)
@@ -143,7 +144,7 @@ def test_duplicate_ack_also_stops_retransmission() -> None:
 
 
 def test_first_ack_time_kept() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ACK, ack(0), 10.0)
     c.handle(ACK, ack(0, m.job_ack_t.DUPLICATE), 30.0)
@@ -155,7 +156,7 @@ def test_first_ack_time_kept() -> None:
     [(m.job_ack_t.REFUSED_OBSTACLE, "REFUSED_OBSTACLE"), (m.job_ack_t.REFUSED_OFF_MAP, "REFUSED_OFF_MAP")],
 )
 def test_refusal_recorded_with_reason_and_stops(status: int, name: str) -> None:
-    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7)])
+    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ACK, ack(0, status, "cell 6 blocked here"), 20.0)
     rec = c.records()[0]
@@ -170,14 +171,14 @@ def test_refusal_recorded_with_reason_and_stops(status: int, name: str) -> None:
 
 
 def test_refusal_without_reason_names_the_status() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ACK, ack(0, m.job_ack_t.REFUSED_OBSTACLE), 1.0)
     assert c.records()[0].refused == "REFUSED_OBSTACLE"
 
 
 def test_first_decisive_answer_stands() -> None:
-    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7)])
+    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ACK, ack(0), 1.0)
     c.handle(ACK, ack(0, m.job_ack_t.REFUSED_OBSTACLE), 2.0)
@@ -190,7 +191,7 @@ def test_first_decisive_answer_stands() -> None:
 
 
 def test_unknown_status_and_unknown_job_acks_ignored() -> None:
-    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7, release_ms=100.0)])
+    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7, release_ms=100.0)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ACK, ack(0, status=9), 1.0)
     c.handle(ACK, ack(42), 1.0)  # never heard of
@@ -204,7 +205,7 @@ def test_unknown_status_and_unknown_job_acks_ignored() -> None:
 
 
 def test_assignments_recorded_and_stop_retransmission() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ASSIGN, assignment(0, robot=3, cell=6, term=1, tick=4), 50.0)
     c.handle(ASSIGN, assignment(0, robot=3, cell=6, term=1, tick=4), 60.0)  # repeat
@@ -218,7 +219,7 @@ def test_assignments_recorded_and_stop_retransmission() -> None:
 
 
 def test_assignment_for_unknown_job_or_wrong_cell_ignored() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ASSIGN, assignment(5, robot=3, cell=6), 1.0)
     c.handle(ASSIGN, assignment(0, robot=3, cell=7), 1.0)
@@ -230,7 +231,7 @@ def test_assignment_for_unknown_job_or_wrong_cell_ignored() -> None:
 
 
 def test_done_recorded_once_and_repeat_is_idempotent() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(DONE, done(0, robot=3, cell=6, tick=12), 400.0)
     c.handle(DONE, done(0, robot=3, cell=6, tick=13, term=2), 450.0)  # a resend, a new leader
@@ -244,7 +245,7 @@ def test_done_recorded_once_and_repeat_is_idempotent() -> None:
 
 
 def test_done_by_another_robot_marks_duplicated() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(DONE, done(0, robot=3, cell=6), 400.0)
     c.handle(DONE, done(0, robot=4, cell=6), 410.0)
@@ -254,7 +255,7 @@ def test_done_by_another_robot_marks_duplicated() -> None:
 
 
 def test_unknown_done_counted_and_ignored() -> None:
-    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7, release_ms=500.0)])
+    c = JobController(GRID, [JobSpec(0, 6), JobSpec(1, 7, release_ms=500.0)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(DONE, done(77, robot=3, cell=6), 1.0)
     c.handle(DONE, done(1, robot=3, cell=7), 2.0)  # known but never published
@@ -263,7 +264,7 @@ def test_unknown_done_counted_and_ignored() -> None:
 
 
 def test_unconfirmed_or_wrong_cell_done_ignored() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(DONE, done(0, robot=3, cell=6, term=-1), 1.0)  # the robot's own report
     c.handle(DONE, done(0, robot=3, cell=2), 2.0)
@@ -275,7 +276,7 @@ def test_unconfirmed_or_wrong_cell_done_ignored() -> None:
 
 
 def test_truncated_and_padded_ack_dropped_and_counted() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     good = ack(0, reason="fine")
     c.handle(ACK, good[:-2], 1.0)
@@ -290,7 +291,7 @@ def test_truncated_and_padded_ack_dropped_and_counted() -> None:
 
 
 def test_other_channels_ignored_without_decoding() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     out = c.on_timer(0.0)
     assert c.handle(JOBS, out[0].data, 1.0) == []  # our own publication, looped back
     assert c.handle("DIRAC_Z0_TICK_ACK", b"junk", 1.0) == []
@@ -301,7 +302,7 @@ def test_other_channels_ignored_without_decoding() -> None:
 @settings(max_examples=300, deadline=None)
 @given(st.sampled_from([ACK, DONE, ASSIGN]), st.binary(max_size=80))
 def test_random_bytes_never_crash(channel: str, data: bytes) -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     assert c.handle(channel, data, 1.0) == []
     assert c.wire.decoded + c.wire.dropped_total == 1
@@ -315,7 +316,7 @@ def test_garbled_valid_ack_never_crashes(noise: bytes, at: int) -> None:
     good = ack(0, reason="ok")
     at = min(at, len(good))
     data = good[:at] + noise + good[at + len(noise) :]
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     c.handle(ACK, data, 1.0)
     assert c.wire.decoded + c.wire.dropped_total == 1
@@ -327,7 +328,7 @@ def test_garbled_valid_ack_never_crashes(noise: bytes, at: int) -> None:
 
 def test_scripted_run_summary_and_deadlines_exact() -> None:
     jobs = [JobSpec(0, 0, 1, 0.0), JobSpec(1, 2, 0, 100.0), JobSpec(2, 3, 2, 100.0)]
-    c = JobController(GRID, jobs, retransmit_ms=200.0)
+    c = JobController(GRID, jobs, retransmit_ms=200.0, poll_ms=math.inf)
     assert c.deadline() == 0.0
     assert sent(c.on_timer(0.0)) == [(0, 0, 1, 0)]
     assert c.deadline() == 100.0
@@ -371,8 +372,27 @@ def test_scripted_run_summary_and_deadlines_exact() -> None:
 
 
 def test_records_are_snapshots() -> None:
-    c = JobController(GRID, [JobSpec(0, 6)])
+    c = JobController(GRID, [JobSpec(0, 6)], poll_ms=math.inf)
     c.on_timer(0.0)
     before = c.records()[0]
     c.handle(ASSIGN, assignment(0, 3, 6), 1.0)
     assert before.assignments == () and c.records()[0].assignments == (Assignment(3, 1, 4),)
+
+
+def test_held_job_polled_until_done():
+    """A held job is published again every poll_ms until its completion is
+    confirmed, so a lost confirmation is asked for again; then it stops."""
+    c = JobController(GRID, [JobSpec(0, 6)], retransmit_ms=200.0, poll_ms=1000.0)
+    assert len(c.on_timer(0.0)) == 1
+    c.handle(ACK, ack(0, m.job_ack_t.ACCEPTED), 10.0)
+    assert c.deadline() == 1000.0
+    assert c.on_timer(999.0) == []
+    (again,) = c.on_timer(1000.0)
+    assert m.job_t.decode(again.data).attempt == 1
+    c.handle(DONE, done(0, robot=3, cell=6), 1100.0)
+    assert c.deadline() is None
+
+
+def test_poll_ms_must_be_positive():
+    with pytest.raises(ValueError, match="poll_ms"):
+        JobController(GRID, [JobSpec(0, 6)], poll_ms=0)
