@@ -117,8 +117,8 @@ class Agent:
             self.stats["skipped"] += t.tick - self.k
             self.committed = t.tick - 1
             self._reset_round()
-        if t.zone in self.snaps:
-            return []
+        if t.zone in self.snaps or (t.zone in self.sent and self.robot not in t.members):
+            return []  # answered already (a retransmission for others)
         self.ticks[t.zone] = t
         self.sent.add(t.zone)
         if self.first_tick_at is None:

@@ -14,7 +14,7 @@ class ProtocolConfig:
     # zone round
     state_timeout_ms: float = 150.0  # collect phase: absent members after this
     exec_timeout_ms: float = 1500.0  # execute phase: unacked members after this
-    retransmit_ms: float = 40.0  # tick / snapshot re-sent while a phase waits
+    retransmit_ms: float = 15.0  # tick / snapshot re-sent while a phase waits
     dead_after: int = 3  # rounds absent in a row -> declared dead
     join_wait_ms: float = 10.0  # leader: a round stays open this long for joiners
     tick_wait_ms: float = 60.0  # agent: wait this long for every zone's tick

@@ -155,10 +155,11 @@ class ZoneLeader:
         early, self._early = getattr(self, "_early", {}), {}
         return {r: s for r, s in early.items() if s.tick == self.tick}
 
-    def _tick_msg(self) -> m.tick_t:
+    def _tick_msg(self, members: set[int] | None = None) -> m.tick_t:
+        """The round's tick; a retransmission names only the members still silent."""
         t = m.tick_t()
         t.zone, t.leader_id, t.term, t.tick = self.zone, self.me, self.term, self.tick
-        t.members = sorted(self.expected)
+        t.members = sorted(self.expected if members is None else members)
         t.n_members = len(t.members)
         return t
 
@@ -413,8 +414,8 @@ class ZoneLeader:
                 out += self._decide(now)
             elif now >= self.deadline:  # no lease: wait for one (on_lease) or the next check
                 self.deadline = now + self.cfg.retransmit_ms
-            if self.phase == COLLECT and now >= self.resend_at:
-                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
+            if self.phase == COLLECT and now >= self.resend_at:  # to the silent ones only
+                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg(self.expected - set(self.states))))
                 self.resend_at = now + self.cfg.retransmit_ms
         elif self.phase == EXECUTE:
             if now >= self.deadline:
@@ -426,7 +427,7 @@ class ZoneLeader:
             out += self._try_open(now)
             if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it
                 out.append(publish(self._ch("ROUND_DONE"), self._round_done()))
-                self.resend_at = now + 4 * self.cfg.retransmit_ms
+                self.resend_at = now + 2 * self.cfg.retransmit_ms
         if self.resend_at <= now:
             self.resend_at = now + self.cfg.retransmit_ms
         return out

@@ -113,7 +113,8 @@ class Node:
         if topic == "DIRAC_SUPER_HEARTBEAT":
             if msg.term >= self.super_term_seen:
                 self.super_term_seen = msg.term
-            if self.voter.on_heartbeat(msg, now) and self.super is not None and msg.robot_id != self.robot:
+            self.voter.on_heartbeat(msg, now)
+            if self.super is not None and self.voter.elected != self.super.term:
                 self.super = None  # a newer super-leader: step down
             return []
         if topic == "DIRAC_SUPER_VOTE_REQUEST":

@@ -42,14 +42,22 @@ VACANT = -1
 
 
 class Voter:
-    """Every robot's part in super-leader elections."""
+    """Every robot's part in super-leader elections.
+
+    ``term`` is the highest term this robot voted or stood in; ``followed``
+    the term of the super-leader it follows. A voter that heard a live
+    super-leader within ``election_ms`` votes for nobody (Raft's pre-vote
+    stickiness), so a robot coming back from a partition with a high term
+    cannot depose a working super-leader; it follows that super-leader's
+    heartbeat instead."""
 
     def __init__(self, me: int, roster: int, config: ProtocolConfig, now: float) -> None:
         self.me, self.roster, self.cfg = me, roster, config
         self.term = 0
-        self.voted: dict[int, int] = {}
+        self.followed = 0
         self.super_id: int | None = None
         self.heard = now
+        self.live = False  # heard a super-leader within election_ms
         self.candidate_term: int | None = None
         self.votes: set[int] = set()
         self.elected: int | None = None  # the term we won, if any
@@ -57,26 +65,28 @@ class Voter:
     def deadline(self) -> float:
         return self.heard + self.cfg.election_ms + self.me * self.cfg.election_stagger_ms
 
+    def _live(self, now: float) -> bool:
+        return self.super_id is not None and now - self.heard < self.cfg.election_ms
+
     def on_timer(self, now: float) -> list[Output]:
         if self.elected is not None or now < self.deadline():
             return []
         self.term += 1
         self.candidate_term = self.term
-        self.voted[self.term] = self.me
         self.votes = {self.me}
+        self.super_id = None
         self.heard = now  # retry after another timeout if this one fails
         r = m.super_vote_request_t()
-        r.candidate_id, r.super_term, r.last_applied = self.me, self.term, 0
+        r.candidate_id, r.super_term, r.last_applied = self.me, self.term, self.followed
         return [publish("DIRAC_SUPER_VOTE_REQUEST", r)] + self._check_won(now)
 
     def on_request(self, r: m.super_vote_request_t, now: float) -> list[Output]:
-        if r.super_term < self.term or r.candidate_id == self.me:
+        if r.candidate_id == self.me or r.super_term <= self.term or self._live(now):
             return []
-        if r.super_term > self.term:
-            self.term, self.elected, self.candidate_term = r.super_term, None, None
-        if self.voted.get(r.super_term, r.candidate_id) != r.candidate_id:
+        if r.last_applied < self.followed:  # it has not seen the super-leader we follow
             return []
-        self.voted[r.super_term] = r.candidate_id
+        self.term = r.super_term  # one vote per term
+        self.candidate_term, self.elected = None, None
         self.heard = now  # an election is on: do not stand against it at once
         v = m.super_vote_t()
         v.voter_id, v.candidate_id, v.super_term, v.granted = self.me, r.candidate_id, r.super_term, True
@@ -91,16 +101,21 @@ class Voter:
     def _check_won(self, now: float) -> list[Output]:
         if self.candidate_term is not None and 2 * len(self.votes) > self.roster:
             self.elected, self.candidate_term = self.term, None
-            self.super_id = self.me
+            self.super_id, self.followed, self.heard = self.me, self.term, now
         return []
 
     def on_heartbeat(self, h: m.heartbeat_t, now: float) -> bool:
-        """True when it is a live super-leader's (ours or another's)."""
-        if h.term < self.term or (h.term == self.term and self.elected is not None and h.robot_id != self.me):
+        """True when it is the heartbeat of the super-leader to follow."""
+        if h.term < self.followed or (h.term == self.followed and self.super_id not in (None, h.robot_id)):
             return False
-        if h.term > self.term:
-            self.term, self.elected, self.candidate_term = h.term, None, None
-        self.super_id, self.heard = h.robot_id, now
+        if self.elected is not None and h.robot_id != self.me:
+            if h.term <= self.elected:
+                return False
+            self.elected = None  # a newer super-leader: step down
+        self.followed, self.super_id, self.heard = h.term, h.robot_id, now
+        self.term = max(self.term, h.term)
+        if h.robot_id != self.me:
+            self.candidate_term = None
         return True
 
 
@@ -120,6 +135,7 @@ class SuperLeader:
         self.leased: dict[int, float] = {}  # zone -> last lease sent to its leader
         self.better: dict[int, int] = {}  # zone -> summaries in a row a candidate led
         self.wanted: dict[int, float] = {}  # leaderless zone -> last time a job for it came
+        self.named: dict[int, float] = {}  # zone -> when its leader was named
         self.seq = 0
         self.next_beat = now
         self.next_balance = now + config.balance_ms
@@ -205,8 +221,8 @@ class SuperLeader:
         for z in range(len(self.layout)):
             cur = self.leaders.get(z)
             summary = self.summaries.get(z)
-            silent = cur is None or cur[0] == VACANT or summary is None \
-                or now - summary[1] > self.cfg.leader_timeout_ms
+            last = max(summary[1] if summary else -1e18, self.named.get(z, -1e18))
+            silent = cur is None or cur[0] == VACANT or now - last > self.cfg.leader_timeout_ms
             if not silent and self.better.get(z, 0) < self.cfg.hysteresis:
                 continue
             if cur is not None and cur[0] != VACANT and now < self.leased.get(z, -1e18) + self.cfg.lease_ms:
@@ -222,9 +238,9 @@ class SuperLeader:
                     cands = [(1 << 62, outsider)]
             if not cands:
                 if silent and cur is not None and cur[0] != VACANT and summary is not None:
-                    out.append(self._name(z, VACANT))  # nobody there: neighbours stop waiting on it
+                    out.append(self._name(z, VACANT, now))  # nobody there: neighbours stop waiting on it
                 continue
-            out.append(self._name(z, min(cands)[1]))
+            out.append(self._name(z, min(cands)[1], now))
         return out
 
     def _nearest_leader(self, zone: int, now: float) -> int | None:
@@ -244,9 +260,10 @@ class SuperLeader:
                         q.append(n)
         return None
 
-    def _name(self, zone: int, leader: int) -> Output:
+    def _name(self, zone: int, leader: int, now: float) -> Output:
         term = self._next_id()
         self.leaders[zone] = (leader, term)
+        self.named[zone] = now
         self.summaries.pop(zone, None)
         self.reports.pop(zone, None)
         self.wanted.pop(zone, None)
