@@ -7,9 +7,9 @@ import sys
 
 from ..world.errors import MapFormatError
 from ..world.grid import CellError
-from . import demo, lifelong, mapf
+from . import demo, lifelong, mapf, sim
 
-COMMANDS = {"mapf": mapf, "lifelong": lifelong, "demo": demo}
+COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "demo": demo}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -379,6 +379,7 @@ class SimResult:
             "balance": sc.balance,
             "jobs_published": s["jobs_published"], "jobs_done": s["jobs_done"], "jobs_lost": len(lost),
             "jobs_duplicated": s["jobs_duplicated"], "jobs_open": s["jobs_open"],
+            "finished": ctl.done(),
             "collisions": sim.world.collisions(), "ticks": ticks,
             "makespan": max((d.tick for _, d in done), default=0),
             "mean_job_latency": float(np.mean(lat)) if lat else None,

@@ -1,0 +1,100 @@
+"""The fleet simulator: every robot's protocol roles, the job controller and
+the world in one process, over a seeded simulated network (delay, loss,
+duplication, reordering, partitions, crashes and restarts) on a simulated
+clock. Prints the run's figures and a digest of its outcome; ``--sweep N``
+runs N seeds with random fault schedules and reports every violation with
+the command line that replays it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from ..jobs_stream import random_jobs, read_jobs
+from ..sim.faults import FaultPlan, parse_faults, random_faults
+from ..sim.fleet import FleetSim, Scenario, random_starts
+from ..world.maps import load_paper_map
+from ..world.movingai import read_map
+from ..world.zones import ZoneLayout, parse_zones
+from .common import Progress, emit
+
+HELP = "simulate a whole fleet (protocol, faults, jobs) in one process"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--map", help="MovingAI .map file")
+    where.add_argument("--paper", action="store_true", help="the paper's 30x30 map (the default)")
+    p.add_argument("--zones", default="3x3", metavar="RxC", help="zone layout (default 3x3)")
+    p.add_argument("--overlap", type=int, default=1, metavar="K", help="overlap band in cells (default 1)")
+    p.add_argument("--agents", type=int, default=10, metavar="N", help="robots (default 10)")
+    p.add_argument("--jobs", type=int, default=20, metavar="J", help="random jobs (default 20)")
+    p.add_argument("--jobs-file", help="jobs from a file (x y priority [release_ms] per line)")
+    p.add_argument("--job-spread", default="uniform", choices=("uniform", "skewed"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--faults", default="none", metavar="SPEC",
+                   help="e.g. loss=0.1,dup=0.02,crash-leader@200,crash-super@400,"
+                        "partition=zone4@300-500,restart@600")
+    p.add_argument("--no-balance", action="store_true", help="no migration mandates")
+    p.add_argument("--max-ticks", type=int, default=2000, metavar="K")
+    p.add_argument("--no-shortcuts", action="store_true",
+                   help="every robot decodes every payload and runs its own planner")
+    p.add_argument("--sweep", type=int, metavar="N", help="run N seeds from --seed with random faults")
+    p.add_argument("--json", action="store_true")
+
+
+def scenario(args: argparse.Namespace, seed: int, faults: FaultPlan | None = None) -> Scenario:
+    grid = read_map(args.map) if args.map else load_paper_map()
+    rows, cols = parse_zones(args.zones)
+    layout = ZoneLayout(grid.height, grid.width, rows, cols, args.overlap)
+    if args.agents < 1:
+        raise ValueError("--agents must be at least 1")
+    rng = np.random.default_rng(seed)
+    starts = random_starts(grid, args.agents, rng)
+    jobs = read_jobs(args.jobs_file, grid) if args.jobs_file else \
+        random_jobs(grid, layout, args.jobs, rng, spread=args.job_spread)
+    return Scenario(grid, layout, starts, jobs, seed=seed,
+                    faults=faults if faults is not None else parse_faults(args.faults),
+                    balance=not args.no_balance, max_ticks=args.max_ticks, share=not args.no_shortcuts)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.sweep:
+        return _sweep(args)
+    sc = scenario(args, args.seed)
+    progress = Progress(args.max_ticks, "sim", enabled=not args.json)
+    res = FleetSim(sc, progress=lambda t, d, n: progress(t, d)).run()
+    progress.close()
+    emit(res.summary, args.json, f"dirac sim: {args.agents} robots, {len(sc.jobs)} jobs, seed {args.seed}")
+    if not args.json:
+        for line in res.fault_log:
+            print(f"  fault: {line}")
+    return 1 if res.violations else 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    bad = []
+    progress = Progress(args.sweep, "sweep", enabled=not args.json)
+    zones = len(ZoneLayout(30, 30, *parse_zones(args.zones)))  # only its size matters here
+    for i in range(args.sweep):
+        seed = args.seed + i
+        plan = random_faults(np.random.default_rng([seed, 1]), args.agents, zones, args.max_ticks)
+        res = FleetSim(scenario(args, seed, plan)).run()
+        s = res.summary
+        if res.violations or not s["finished"]:
+            bad.append({"seed": seed, "faults": str(plan), **res.violations, "finished": s["finished"],
+                        "replay": f"dirac sim --agents {args.agents} --jobs {args.jobs} --seed {seed} "
+                                  f"--zones {args.zones} --max-ticks {args.max_ticks} --faults '{plan}'"})
+        progress(i + 1, len(bad))
+    progress.close()
+    out = {"seeds": args.sweep, "violations": len(bad), "failing": bad}
+    if args.json:
+        print(json.dumps(out, sort_keys=True))
+    else:
+        print(f"dirac sim --sweep: {args.sweep} seeds, {len(bad)} with violations")
+        for b in bad:
+            print(f"  seed {b['seed']}: {b}", file=sys.stdout)
+    return 1 if bad else 0
