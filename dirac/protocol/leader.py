@@ -85,6 +85,7 @@ class ZoneLeader:
         self.mandates_done: set[int] = set()
         self.snapshot: m.zone_snapshot_t | None = latest
         self.stopped = False
+        self.unleased = False  # a decision waits for a lease
         self.next_summary = now
         self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0}
         self._begin_recovery(now, latest)
@@ -277,10 +278,14 @@ class ZoneLeader:
     def _try_open(self, now: float) -> list[Output]:
         if self.phase != WAIT or not self._leased(now):
             return []
-        for n in self.layout.neighbours(self.zone):
-            if n in self.leaders and self.nbr_done.get(n, -1) < self.tick:
+        for n in self.layout.neighbours(self.zone):  # led, as far as we know or hear
+            if (n in self.leaders or n in self.nbr_done) and self.nbr_done.get(n, -1) < self.tick:
                 return []
         return self._open(now)
+
+    def forget(self, zone: int) -> None:
+        """A neighbour zone fell vacant: stop waiting for it."""
+        self.nbr_done.pop(zone, None)
 
     # ----------------------------------------------------------- jobs
     def _job_ack(self, job_id: int, status: int, reason: str) -> m.job_ack_t:
@@ -379,6 +384,9 @@ class ZoneLeader:
     def on_lease(self, lease: m.lease_t, now: float) -> list[Output]:
         if lease.zone == self.zone and lease.leader_id == self.me and lease.leader_term == self.term:
             self.lease_until = max(self.lease_until, lease.stamp + self.cfg.lease_ms)
+            self.unleased = False
+            if self.phase == COLLECT and self._ready(now):
+                return self._decide(now)
             return self._try_open(now)
         return []
 
@@ -391,8 +399,9 @@ class ZoneLeader:
         t = min(self.resend_at, self.next_summary)
         if self.phase in (COLLECT, EXECUTE, RECOVER):
             t = min(t, self.deadline)
-        if self.phase == COLLECT and self.expected <= set(self.states):
-            t = min(t, self.opened_at + self.cfg.join_wait_ms)
+        ready_at = getattr(self, "opened_at", 0.0) + self.cfg.join_wait_ms
+        if self.phase == COLLECT and self.expected <= set(self.states) and not self.unleased:
+            t = min(t, ready_at)  # (without a lease, on_lease wakes it)
         return t
 
     def on_timer(self, now: float) -> list[Output]:
@@ -414,6 +423,7 @@ class ZoneLeader:
                 out += self._decide(now)
             elif now >= self.deadline:  # no lease: wait for one (on_lease) or the next check
                 self.deadline = now + self.cfg.retransmit_ms
+            self.unleased = self.phase == COLLECT and not self._leased(now)
             if self.phase == COLLECT and now >= self.resend_at:  # to the silent ones only
                 out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg(self.expected - set(self.states))))
                 self.resend_at = now + self.cfg.retransmit_ms

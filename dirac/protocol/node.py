@@ -149,6 +149,8 @@ class Node:
             old.stop()
         if a.leader_id == VACANT:
             self.leaders.pop(a.zone, None)
+            for ldr in self.leading.values():
+                ldr.forget(a.zone)
             return []
         self.leaders[a.zone] = (a.leader_id, a.leader_term)
         if a.leader_id == self.robot:

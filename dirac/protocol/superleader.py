@@ -60,32 +60,46 @@ class Voter:
         self.live = False  # heard a super-leader within election_ms
         self.candidate_term: int | None = None
         self.votes: set[int] = set()
+        self.voted_for: int | None = None  # in self.term
         self.elected: int | None = None  # the term we won, if any
+        self.ask_again = float("inf")
 
     def deadline(self) -> float:
-        return self.heard + self.cfg.election_ms + self.me * self.cfg.election_stagger_ms
+        t = self.heard + self.cfg.election_ms + self.me * self.cfg.election_stagger_ms
+        return min(t, self.ask_again) if self.candidate_term is not None else t
 
     def _live(self, now: float) -> bool:
         return self.super_id is not None and now - self.heard < self.cfg.election_ms
 
+    def _request(self) -> Output:
+        r = m.super_vote_request_t()
+        r.candidate_id, r.super_term, r.last_applied = self.me, self.candidate_term, self.followed
+        return publish("DIRAC_SUPER_VOTE_REQUEST", r)
+
     def on_timer(self, now: float) -> list[Output]:
         if self.elected is not None or now < self.deadline():
             return []
+        if self.candidate_term is not None and now < self.heard + self.cfg.election_ms:
+            self.ask_again = now + 4 * self.cfg.retransmit_ms  # votes may have been lost
+            return [self._request()]
         self.term += 1
+        self.voted_for = self.me
         self.candidate_term = self.term
         self.votes = {self.me}
         self.super_id = None
         self.heard = now  # retry after another timeout if this one fails
-        r = m.super_vote_request_t()
-        r.candidate_id, r.super_term, r.last_applied = self.me, self.term, self.followed
-        return [publish("DIRAC_SUPER_VOTE_REQUEST", r)] + self._check_won(now)
+        self.ask_again = now + 4 * self.cfg.retransmit_ms
+        return [self._request()] + self._check_won(now)
 
     def on_request(self, r: m.super_vote_request_t, now: float) -> list[Output]:
-        if r.candidate_id == self.me or r.super_term <= self.term or self._live(now):
+        if r.candidate_id == self.me or self._live(now):
+            return []
+        again = r.super_term == self.term and self.voted_for == r.candidate_id  # our vote was lost
+        if r.super_term <= self.term and not again:
             return []
         if r.last_applied < self.followed:  # it has not seen the super-leader we follow
             return []
-        self.term = r.super_term  # one vote per term
+        self.term, self.voted_for = r.super_term, r.candidate_id  # one vote per term
         self.candidate_term, self.elected = None, None
         self.heard = now  # an election is on: do not stand against it at once
         v = m.super_vote_t()

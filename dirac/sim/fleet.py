@@ -191,11 +191,15 @@ class FleetSim:
         sc = self.sc
         time_limit = sc.max_ticks * sc.step_ms * 20 + 60_000
         self._apply(CONTROLLER, self.controller.on_timer(0.0))
+        same, last = 0, -1.0
         while True:
             t = self._next_time()
             if t is None or t > time_limit:
                 break
-            self.now = t
+            same = same + 1 if t == last else 0
+            if same > 100_000:  # a deadline that never moves: a bug, never a hang
+                raise RuntimeError(f"simulator stuck at t={t} ms (a deadline does not advance)")
+            last = self.now = t
             self._faults()
             self._step()
             if self.controller.done() or self.max_tick >= sc.max_ticks:
