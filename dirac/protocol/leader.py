@@ -123,7 +123,7 @@ class ZoneLeader:
                   + [s.committed_tick for s in self.states.values()])
         for r, s in self.states.items():
             self.state.cells[r] = frozenset((s.cell,))
-        for r in self.expected - set(self.states):  # unknown moves: cell and every neighbour
+        for r in (self.expected | self.state.members) - set(self.states):  # unknown moves: cell and every neighbour
             c = min(self.state.cells.get(r, frozenset()) or (None,), key=lambda x: -1 if x is None else x)
             if c is not None:
                 self.state.cells[r] = frozenset((c, *self.grid.neighbors(c)))

@@ -1,0 +1,199 @@
+"""The zone leader's round, driven by hand (dirac/protocol/leader.py)."""
+import dirac_msgs as m
+import pytest
+
+from dirac.protocol import snapshot as snap
+from dirac.protocol.agent_state import to_message
+from dirac.protocol.config import ProtocolConfig
+from dirac.protocol.io import Publish
+from dirac.protocol.leader import COLLECT, EXECUTE, RECOVER, WAIT, ZoneLeader
+from dirac.protocol.wire import decode
+from dirac.planning.state import RobotState
+from dirac.world.grid import Grid
+from dirac.world.zones import ZoneLayout
+
+import numpy as np
+
+GRID = Grid(np.ones((6, 8), dtype=bool))
+LAYOUT = ZoneLayout(6, 8, 1, 2, 1)  # zone 0: columns 0-3, zone 1: columns 4-7
+CFG = ProtocolConfig()
+TERM = 5
+
+
+def msgs(outputs, topic):
+    return [decode(o.channel, o.data) for o in outputs if isinstance(o, Publish) and o.channel.endswith(topic)]
+
+
+def state(robot, cell, tick, committed=None, status=m.agent_state_t.IDLE):
+    s = to_message(RobotState(robot, cell), 0, tick, TERM, cell, LAYOUT.memberships(cell),
+                   committed_tick=tick - 1 if committed is None else committed, status=status)
+    return s
+
+
+def lease(stamp):
+    x = m.lease_t()
+    x.zone, x.leader_id, x.leader_term, x.stamp = 0, 0, TERM, stamp
+    return x
+
+
+def ack(robot, tick, digest, cell):
+    a = m.tick_ack_t()
+    a.robot_id, a.zone, a.term, a.tick, a.digest, a.cell = robot, 0, TERM, tick, digest, cell
+    return a
+
+
+def started_leader():
+    """A new leader with no history, through recovery, leased: round 0 open."""
+    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0)
+    assert ldr.phase == RECOVER
+    out = ldr.on_timer(0.0)
+    assert msgs(out, "GLOBAL_TICK") and msgs(out, "DIRAC_ZONE_SUMMARY")
+    out = ldr.on_timer(2 * CFG.state_timeout_ms)
+    assert ldr.phase == WAIT and msgs(out, "ROUND_DONE")[0].tick == -1
+    out = ldr.on_lease(lease(300), 300.0)
+    assert ldr.phase == COLLECT and ldr.tick == 0
+    assert msgs(out, "GLOBAL_TICK")[0].tick == 0
+    return ldr
+
+
+def run_round(ldr, now, states, moves=None):
+    """Feed states as the round opens, let joiners' time pass, ack every
+    listed member (``now`` only orders the later inputs)."""
+    t0 = ldr.opened_at
+    out = []
+    for s in states:
+        out += ldr.handle("DB_UPDATE", s, t0)
+    out += ldr.on_timer(t0 + CFG.join_wait_ms)
+    now = t0 + CFG.join_wait_ms
+    (sn,) = msgs(out, "SNAPSHOT")
+    assert snap.intact(sn) and ldr.phase == EXECUTE
+    done = []
+    for st in sn.states:
+        cell = (moves or {}).get(st.robot_id, st.cell)
+        done += ldr.handle("TICK_ACK", ack(st.robot_id, sn.tick, sn.digest, cell), now + 20)
+    return sn, out + done
+
+
+def test_a_round_tick_states_snapshot_acks_done():
+    ldr = started_leader()
+    sn, out = run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)])
+    assert [s.robot_id for s in sn.states] == [1, 2] and sn.tick == 0 and sn.term == TERM
+    assert msgs(out, "ROUND_DONE")[0].tick == 0
+    assert ldr.phase == COLLECT and ldr.tick == 1  # no neighbour known: the next round opens
+    assert ldr.expected == {1, 2}
+
+
+def test_no_decision_without_a_lease():
+    ldr = started_leader()
+    ldr.handle("DB_UPDATE", state(1, 9, 0), 305.0)  # before joiners had their time
+    assert msgs(ldr.on_timer(1000.0), "SNAPSHOT") == []  # the lease (300 + 600) ran out
+    out = ldr.on_lease(lease(1000), 1000.0)
+    assert len(msgs(out, "SNAPSHOT")) == 1
+
+
+def test_a_joiner_far_outside_the_band_is_ignored():
+    ldr = started_leader()
+    far = state(3, GRID.cell(0, 7), 0)  # column 7: zone 1 only
+    sn, _ = run_round(ldr, 310.0, [state(1, 9, 0), far])
+    assert [s.robot_id for s in sn.states] == [1]
+
+
+def test_absent_member_is_blocked_then_declared_dead():
+    ldr = started_leader()
+    run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)])
+    now = 400.0
+    for k in range(1, 1 + CFG.dead_after):
+        ldr.on_lease(lease(ldr.opened_at), ldr.opened_at)
+        out = ldr.handle("DB_UPDATE", state(1, 9, k), ldr.opened_at)
+        out += ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms)  # robot 2 stays silent
+        sn = msgs(out, "SNAPSHOT")[0]
+        assert [s.robot_id for s in sn.states] == [1]
+        assert list(zip(sn.dead, sn.dead_cells)) == [(2, 10)]  # its cell stays blocked
+        assert (2 in sn.declared) == (k == CFG.dead_after)
+        ldr.handle("TICK_ACK", ack(1, k, sn.digest, 9), ldr.opened_at + CFG.state_timeout_ms + 5)
+        now = ldr.opened_at
+    assert 2 not in ldr.expected
+    ldr.handle("DB_UPDATE", state(2, 10, ldr.tick), now)  # it comes back
+    assert 2 not in ldr.state.declared
+
+
+def test_unacked_member_may_be_anywhere_it_could_reach():
+    ldr = started_leader()
+    out = ldr.handle("DB_UPDATE", state(1, 9, 0), 310.0)
+    (sn,) = msgs(out + ldr.on_timer(320.0), "SNAPSHOT")
+    out = ldr.on_timer(320.0 + CFG.exec_timeout_ms)
+    assert msgs(out, "ROUND_DONE") and ldr.stats["timeouts"] == 1
+    assert ldr.state.cells[1] == frozenset((9, *GRID.neighbors(9)))
+
+
+def test_job_held_acked_after_commit_assigned_to_cheapest_bidder_and_confirmed():
+    ldr = started_leader()
+    j = m.job_t()
+    j.job_id, j.cell, j.priority = 42, GRID.cell(2, 2), 1
+    assert ldr.on_job(j, 310.0) == []  # no ack before it is agreed
+    sn, out = run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)])
+    assert [x.job_id for x in sn.jobs] == [42] and list(sn.assignments) == []
+    assert [(a.job_id, a.status) for a in msgs(out, "DIRAC_JOB_ACK")] == [(42, m.job_ack_t.ACCEPTED)]
+    assert msgs(ldr.on_job(j, 400.0), "DIRAC_JOB_ACK")[0].status == m.job_ack_t.DUPLICATE
+    for robot, cost in ((1, 4), (2, 3)):
+        b = m.job_bid_t()
+        b.robot_id, b.zone, b.job_id, b.tick, b.cost = robot, 0, 42, 1, cost
+        ldr.handle("JOB_BID", b, 400.0)
+    sn, out = run_round(ldr, 400.0, [state(1, 9, 1), state(2, 10, 1)])
+    assert [(a.job_id, a.robot_id) for a in sn.assignments] == [(42, 2)]
+    assert [a.robot_id for a in msgs(out, "DIRAC_ASSIGNMENTS")] == [2]
+    rep = m.job_done_t()
+    rep.job_id, rep.robot_id, rep.zone, rep.term = 42, 1, 0, -1  # not its job: ignored
+    ldr.handle("JOB_REPORT", rep, 500.0)
+    sn, out = run_round(ldr, 500.0, [state(1, 9, 2), state(2, 10, 2, status=m.agent_state_t.ON_JOB)])
+    assert [a.job_id for a in sn.assignments] == [42] and msgs(out, "DIRAC_JOB_DONE") == []
+    rep.robot_id = 2
+    ldr.handle("JOB_REPORT", rep, 600.0)
+    sn, out = run_round(ldr, 600.0, [state(1, 9, 3), state(2, 10, 3)])
+    assert list(sn.jobs) == [] and list(sn.done_jobs) == [42] and list(sn.done_robots) == [2]
+    (done,) = msgs(out, "DIRAC_JOB_DONE")
+    assert (done.job_id, done.robot_id, done.term, done.cell) == (42, 2, TERM, j.cell)
+
+
+@pytest.mark.parametrize("cell, status, reason", [
+    (GRID.height * GRID.width + 3, m.job_ack_t.REFUSED_OFF_MAP, "off"),
+])
+def test_jobs_off_the_map_are_refused(cell, status, reason):
+    ldr = started_leader()
+    j = m.job_t()
+    j.job_id, j.cell = 1, cell
+    (a,) = msgs(ldr.on_job(j, 310.0), "DIRAC_JOB_ACK")
+    assert a.status == status and reason in a.reason
+
+
+def test_waits_for_neighbours_before_the_next_round():
+    leaders = {0: (0, TERM), 1: (9, 3)}
+    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, leaders, None, -1, 0.0, lambda: 0)
+    ldr.on_timer(0.0)
+    ldr.on_timer(2 * CFG.state_timeout_ms)
+    ldr.on_lease(lease(300), 300.0)
+    assert ldr.phase == COLLECT and ldr.tick == 0
+    sn, out = run_round(ldr, 310.0, [state(1, 9, 0)])
+    assert ldr.phase == WAIT  # until zone 1 finishes round 0
+    d = m.round_done_t()
+    d.zone, d.leader_id, d.term, d.tick = 1, 9, 3, 0
+    ldr.handle("ROUND_DONE", d, 400.0)
+    assert ldr.phase == COLLECT and ldr.tick == 1
+
+
+def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():
+    old = started_leader()
+    j = m.job_t()
+    j.job_id, j.cell = 7, GRID.cell(1, 1)
+    old.on_job(j, 310.0)
+    sn, _ = run_round(old, 310.0, [state(1, 9, 0), state(2, 10, 0)])
+    # robot 1 takes over in a later term, knowing nothing; robot 2 holds snapshot 0
+    new = ZoneLeader(0, 1, TERM + 1, GRID, LAYOUT, CFG, {0: (1, TERM + 1)}, None, -1, 1000.0, lambda: 9)
+    out = new.on_timer(1000.0)
+    assert msgs(out, "GLOBAL_TICK")[0].term == TERM + 1
+    r = m.resync_response_t()
+    r.robot_id, r.zone, r.leader_id, r.term, r.tick, r.accepted, r.snapshot = 2, 0, 1, TERM + 1, 0, True, sn
+    new.handle("RESYNC", r, 1005.0)
+    new.on_timer(1000.0 + 2 * CFG.state_timeout_ms)
+    assert new.tick == 0 and sorted(new.state.pool) == [7]
+    assert new.state.cells[1] == frozenset((9, *GRID.neighbors(9)))  # silent in recovery: anywhere near
