@@ -1,0 +1,167 @@
+"""Super-leader elections, its majority, zone-leader elections, balancing
+(dirac/protocol/superleader.py)."""
+import dirac_msgs as m
+from hypothesis import given, settings, strategies as st
+
+from dirac.protocol.config import ProtocolConfig
+from dirac.protocol.io import Publish
+from dirac.protocol.superleader import VACANT, SuperLeader, Voter
+from dirac.protocol.wire import decode
+from dirac.world.zones import ZoneLayout
+
+CFG = ProtocolConfig()
+LAYOUT = ZoneLayout(30, 30, 3, 3, 1)
+
+
+def msgs(outputs, channel_end):
+    return [decode(o.channel, o.data) for o in outputs if isinstance(o, Publish) and o.channel.endswith(channel_end)]
+
+
+def elect(voters, candidate, now, reachable=None):
+    """Run one candidacy: its request to every reachable voter, their votes back."""
+    reqs = msgs(voters[candidate].on_timer(now), "VOTE_REQUEST")
+    if not reqs:
+        return None
+    (req,) = reqs
+    for v in voters:
+        if v.me != candidate and (reachable is None or v.me in reachable):
+            for vote in msgs(v.on_request(req, now), "SUPER_VOTE"):
+                voters[candidate].on_vote(vote, now)
+    return req.super_term
+
+
+def test_lowest_id_stands_first_and_wins_with_a_majority():
+    voters = [Voter(i, 5, CFG, 0.0) for i in range(5)]
+    assert voters[0].deadline() < voters[1].deadline() < voters[4].deadline()
+    term = elect(voters, 0, voters[0].deadline())
+    assert voters[0].elected == term == 1
+
+
+def test_a_minority_cannot_elect():
+    voters = [Voter(i, 5, CFG, 0.0) for i in range(5)]
+    elect(voters, 3, voters[3].deadline(), reachable={3, 4})  # 2 of 5
+    assert voters[3].elected is None
+
+
+def test_one_vote_per_term():
+    voters = [Voter(i, 3, CFG, 0.0) for i in range(3)]
+    r1, r2 = m.super_vote_request_t(), m.super_vote_request_t()
+    r1.candidate_id, r1.super_term = 0, 1
+    r2.candidate_id, r2.super_term = 1, 1
+    v = voters[2]
+    assert len(msgs(v.on_request(r1, 900.0), "SUPER_VOTE")) == 1
+    assert msgs(v.on_request(r2, 900.0), "SUPER_VOTE") == []  # same term, other candidate
+    assert len(msgs(v.on_request(r1, 905.0), "SUPER_VOTE")) == 1  # ours again: a lost vote re-sent
+
+
+def test_a_voter_that_hears_a_live_super_leader_votes_for_nobody():
+    v = Voter(2, 5, CFG, 0.0)
+    h = m.heartbeat_t()
+    h.robot_id, h.term, h.role = 0, 1, m.heartbeat_t.SUPER_LEADER
+    assert v.on_heartbeat(h, 100.0)
+    r = m.super_vote_request_t()
+    r.candidate_id, r.super_term, r.last_applied = 4, 9, 1  # back from a partition with a high term
+    assert msgs(v.on_request(r, 200.0), "SUPER_VOTE") == []
+    assert v.followed == 1 and v.super_id == 0
+
+
+def test_a_super_leader_steps_down_for_a_newer_term():
+    voters = [Voter(i, 3, CFG, 0.0) for i in range(3)]
+    elect(voters, 0, voters[0].deadline())
+    h = m.heartbeat_t()
+    h.robot_id, h.term = 1, 5
+    voters[0].on_heartbeat(h, 2000.0)
+    assert voters[0].elected is None and voters[0].super_id == 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 6), st.frozensets(st.integers(0, 6))), min_size=1, max_size=12))
+def test_never_two_super_leaders_in_one_term(rounds):
+    """Whatever candidates stand and whoever they reach, a term has at most one winner."""
+    voters = [Voter(i, 7, CFG, 0.0) for i in range(7)]
+    now, winners = 0.0, {}
+    for cand, reach in rounds:
+        now += 10 * CFG.election_ms
+        voters[cand].heard = -1e9
+        term = elect(voters, cand, now, reachable=reach)
+        if term is not None and voters[cand].elected == term:
+            assert winners.setdefault(term, cand) == cand
+            assert 2 * (1 + len(reach - {cand})) > 7
+
+
+def summary(zone, leader, term, now, pop=5, cand=-1, cand_d=-1, lead_d=0, idle=0, open_jobs=0):
+    s = m.zone_summary_t()
+    s.zone, s.leader_id, s.term, s.population, s.stamp = zone, leader, term, pop, int(now)
+    s.candidate_id, s.candidate_dist4, s.leader_dist4 = cand, cand_d, lead_d
+    s.idle, s.open_jobs, s.idle_robots, s.n_idle = idle, open_jobs, list(range(idle)), idle
+    return s
+
+
+def report(robot, zone, dist4, now):
+    r = m.election_report_t()
+    r.robot_id, r.zone, r.centroid_dist4 = robot, zone, dist4
+    return r
+
+
+def test_names_the_reporter_closest_to_the_centroid_after_its_grace():
+    sl = SuperLeader(0, 1, 5, LAYOUT, CFG, 0.0)  # 3 reporters of 5: a majority
+    for robot, d in ((3, 50), (5, 8), (4, 8)):
+        sl.on_report(report(robot, 4, d, 0.0), 0.0)
+    assert msgs(sl.on_timer(0.0), "DIRAC_LEADER") == []  # in its grace: old leases may run
+    t = sl.grace_until
+    for robot, d in ((3, 50), (5, 8), (4, 8)):
+        sl.on_report(report(robot, 4, d, t), t)
+    named = {a.zone: a for a in msgs(sl.on_timer(t), "DIRAC_LEADER")}
+    assert named[4].leader_id == 4  # tie on distance: the lower id
+    assert named[4].leader_term == (1 << 24) + 1
+
+
+def test_lease_only_with_a_majority():
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    sl.leaders[4] = (7, 99)
+    sl.elected_at = -1e9  # its votes are old news
+    assert msgs(sl.on_summary(summary(4, 7, 99, t, pop=5), t), "LEASE") == []  # 5 of 10 is no majority
+    sl.leaders[0] = (2, 98)
+    sl.on_summary(summary(0, 2, 98, t, pop=1), t)
+    (lease,) = msgs(sl.on_summary(summary(4, 7, 99, t, pop=5), t), "LEASE")
+    assert (lease.zone, lease.leader_id, lease.leader_term, lease.stamp) == (4, 7, 99, int(t))
+
+
+def test_hysteresis_before_handing_leadership_over():
+    sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
+    sl.leaders[4] = (7, 99)
+    t = sl.grace_until + 1
+    for i in range(CFG.hysteresis - 1):
+        sl.on_summary(summary(4, 7, 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
+    assert [a for a in msgs(sl._elect(t), "DIRAC_LEADER") if a.zone == 4] == []  # not yet
+    sl.on_summary(summary(4, 7, 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
+    t2 = t + CFG.lease_ms + 1  # the old leader's lease must run out first
+    sl.on_summary(summary(4, 7, 99, t2, pop=6, cand=3, cand_d=1, lead_d=40), t2)
+    sl.next_beat = t2
+    named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != 99}
+    assert named[4].leader_id == 3
+
+
+def test_silent_leader_of_an_empty_zone_leaves_it_vacant():
+    sl = SuperLeader(0, 1, 2, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    sl.leaders[8] = (5, 77)
+    sl.on_summary(summary(8, 5, 77, t, pop=2), t)
+    t2 = t + CFG.leader_timeout_ms + CFG.lease_ms + 1
+    sl.elected_at = t2  # still confident
+    named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != 77}
+    assert named[8].leader_id == VACANT
+
+
+def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
+    sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    for z, (leader, idle, jobs) in {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}.items():
+        sl.leaders[z] = (leader, 10 + z)
+        sl.on_summary(summary(z, leader, 10 + z, t, pop=5, idle=idle, open_jobs=jobs), t)
+    out = sl._balance(t)
+    (mm,) = msgs(out, "MANDATE")
+    # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:
+    # the first hop of 6 -> 2 is 3 or 7 (side neighbours), never a diagonal jump
+    assert mm.from_zone == 6 and mm.to_zone in (3, 7) and mm.count == 4
