@@ -1,0 +1,121 @@
+"""The agent, driven by hand (dirac/protocol/agent.py): one move per tick,
+acks, stale leaders ignored, jobs taken and reported, restart resync."""
+import dirac_msgs as m
+import numpy as np
+
+from dirac.protocol import snapshot as snap
+from dirac.protocol.agent import Agent
+from dirac.protocol.config import ProtocolConfig
+from dirac.protocol.io import Move, Publish
+from dirac.protocol.jobs import path_cost
+from dirac.protocol.planner import ZonePlanner
+from dirac.protocol.wire import decode
+from dirac.world.distance import Distances
+from dirac.world.grid import Grid
+from dirac.world.zones import ZoneLayout
+
+GRID = Grid(np.ones((6, 8), dtype=bool))
+LAYOUT = ZoneLayout(6, 8, 1, 2, 1)
+CFG = ProtocolConfig()
+PLANNER = ZonePlanner(GRID, LAYOUT)
+COST = path_cost(Distances(GRID))
+T = 3
+
+
+def agent(cell=9, robot=1, leaders=None, incarnation=0):
+    return Agent(robot, cell, GRID, LAYOUT, CFG, PLANNER, COST, leaders or {0: (0, T), 1: (8, T)},
+                 incarnation=incarnation)
+
+
+def pub(outputs, topic):
+    return [decode(o.channel, o.data) for o in outputs if isinstance(o, Publish) and o.channel.endswith(topic)]
+
+
+def tick(k, zone=0, leader=0, term=T, members=(1,)):
+    t = m.tick_t()
+    t.zone, t.leader_id, t.term, t.tick, t.members, t.n_members = zone, leader, term, k, list(members), len(members)
+    return t
+
+
+def snapshot_of(states, k, zone=0, leader=0, assignments=()):
+    return snap.build(zone, leader, T, k, states, [], assignments, [], [], [])
+
+
+def test_one_move_per_tick_acked_with_the_snapshot_digest():
+    a = agent()
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    assert (st.robot_id, st.tick, st.cell, st.committed_tick) == (1, 0, 9, -1)
+    sn = snapshot_of([st], 0)
+    out = a.on_snapshot(sn, 2.0)
+    moves = [o for o in out if isinstance(o, Move)]
+    assert pub(out, "STATE_ACK")[0].digest == sn.digest and moves == [Move(1, 0, 9)]
+    assert [o for o in a.on_snapshot(sn, 3.0) if isinstance(o, Move)] == []  # a copy: no second move
+    (ack,) = pub(a.on_move_done(0, 9, True, 5.0), "TICK_ACK")
+    assert (ack.tick, ack.digest, ack.cell, ack.result) == (0, sn.digest, 9, m.tick_ack_t.WAITED)
+    assert a.committed == 0
+    (again,) = pub(a.on_snapshot(sn, 6.0), "TICK_ACK")  # retransmitted snapshot: the ack again
+    assert again.encode() == ack.encode()
+
+
+def test_messages_from_a_stale_or_unknown_leader_are_dropped():
+    a = agent()
+    assert a.on_tick(tick(0, term=T - 1), 0.0) == [] and a.on_tick(tick(0, leader=5), 0.0) == []
+    assert a.stats["stale"] == 2
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    forged = snapshot_of([st], 0)
+    forged.digest = bytes(32)
+    assert a.on_snapshot(forged, 1.0) == []  # a digest that does not match its content
+
+
+def test_waits_for_every_zone_it_belongs_to_then_acts_without_a_late_one():
+    a = agent(cell=GRID.cell(2, 3))  # column 3: zones 0 and 1
+    assert a.memberships() == (0, 1)
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    out = a.on_snapshot(snapshot_of([st], 0), 2.0)
+    assert not any(isinstance(o, Move) for o in out)  # zone 1's tick may still come
+    assert any(isinstance(o, Move) for o in a.on_timer(CFG.tick_wait_ms))
+    late = a.on_tick(tick(0, zone=1, leader=8), CFG.tick_wait_ms + 1)
+    assert not any(isinstance(o, Move) for o in late)
+
+
+def test_rounds_it_missed_count_as_waits():
+    a = agent()
+    (st,) = pub(a.on_tick(tick(7), 0.0), "DB_UPDATE")
+    assert st.tick == 7 and a.committed == 6 and a.stats["skipped"] == 7
+
+
+def test_takes_its_job_reports_it_first_and_drops_it_when_confirmed():
+    a = agent(cell=9)
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    asg = m.job_assignment_t()
+    asg.job_id, asg.robot_id, asg.zone, asg.cell, asg.priority = 11, 1, 0, 10, 2
+    out = a.on_snapshot(snapshot_of([st], 0, assignments=[asg]), 1.0)
+    (mv,) = [o for o in out if isinstance(o, Move)]
+    a.on_move_done(0, mv.cell, True, 2.0)
+    assert (a.status, a.goal, a.job_id, a.job_priority) == (m.agent_state_t.ON_JOB, 10, 11, 2)
+    cell = 10
+    a.cell = cell  # on the job's cell
+    a._bookkeep(True, None, ())
+    assert a.reporting == 11
+    out = a.on_tick(tick(1), 3.0)
+    assert [x.job_id for x in pub(out, "JOB_REPORT")] == [11]
+    assert [o.channel for o in out][-1].endswith("DB_UPDATE")  # the report goes before the state
+    st = pub(out, "DB_UPDATE")[0]
+    done = snap.build(0, 0, T, 1, [st], [], [], [], [], [(11, 1, 1)])
+    out = a.on_snapshot(done, 4.0)
+    (mv,) = [o for o in out if isinstance(o, Move)]
+    a.on_move_done(1, mv.cell, True, 5.0)
+    assert (a.status, a.job_id, a.reporting, a.stats["jobs"]) == (m.agent_state_t.IDLE, -1, None, 1)
+
+
+def test_a_restarted_robot_asks_for_a_resync_and_resumes_its_job():
+    a = agent(incarnation=1)
+    joins = pub(a.start(0.0), "JOIN")
+    assert [(j.zone, j.incarnation) for j in joins] == [(0, 1)]
+    asg = m.job_assignment_t()
+    asg.job_id, asg.robot_id, asg.zone, asg.cell = 4, 1, 0, 20
+    r = m.resync_response_t()
+    r.robot_id, r.zone, r.leader_id, r.term, r.accepted = 1, 0, 0, T, True
+    r.snapshot = snapshot_of([], 12, assignments=[asg])
+    a.on_resync(r, 1.0)
+    assert a.committed == 12 and (a.job_id, a.goal) == (4, 20)
