@@ -1,0 +1,59 @@
+"""One robot's node (dirac/protocol/node.py): strict decoding at the edge,
+subscriptions that follow the robot's zones and roles, leadership taken
+and given up on assignment."""
+import dirac_msgs as m
+import numpy as np
+
+from dirac.protocol.config import ProtocolConfig
+from dirac.protocol.io import Subscribe, Unsubscribe
+from dirac.protocol.jobs import path_cost
+from dirac.protocol.node import Node
+from dirac.protocol.planner import ZonePlanner
+from dirac.world.distance import Distances
+from dirac.world.grid import Grid
+from dirac.world.zones import ZoneLayout
+
+GRID = Grid(np.ones((6, 8), dtype=bool))
+LAYOUT = ZoneLayout(6, 8, 1, 2, 1)
+CFG = ProtocolConfig()
+
+
+def node(robot=1, cell=9):
+    return Node(robot, cell, GRID, LAYOUT, CFG, ZonePlanner(GRID, LAYOUT), path_cost(Distances(GRID)), 3)
+
+
+def test_subscribes_to_its_zones_member_topics_only():
+    n = node(cell=9)  # zone 0 only
+    subs = {o.channel for o in n.start(0.0) if isinstance(o, Subscribe)}
+    assert {"DIRAC_Z0_GLOBAL_TICK", "DIRAC_Z0_SNAPSHOT", "DIRAC_LEADER"} <= subs
+    assert not any(c.startswith("DIRAC_Z1_") for c in subs)
+    assert "DIRAC_Z0_DB_UPDATE" not in subs  # members do not hear each other's states
+
+
+def test_bad_payloads_are_dropped_and_counted():
+    n = node()
+    n.start(0.0)
+    good = m.tick_t().encode()
+    assert n.handle("DIRAC_Z0_GLOBAL_TICK", good[:-3], 1.0) == []
+    assert n.handle("DIRAC_Z0_GLOBAL_TICK", b"garbage!", 1.0) == []
+    assert n.handle("NOT_A_DIRAC_CHANNEL", good, 1.0) == []
+    assert n.status()["dropped"] == {"payload": 2, "channel": 1}
+
+
+def test_takes_the_lead_when_named_and_leaves_it_for_a_newer_term():
+    n = node(robot=1)
+    n.start(0.0)
+    a = m.leader_assignment_t()
+    a.super_term, a.zone, a.leader_id, a.leader_term = 1, 0, 1, 10
+    out = n.handle("DIRAC_LEADER", a.encode(), 1.0)
+    assert 0 in n.leading
+    subs = {o.channel for o in out if isinstance(o, Subscribe)}
+    assert {"DIRAC_Z0_DB_UPDATE", "DIRAC_Z0_TICK_ACK", "DIRAC_JOBS", "DIRAC_LEASE", "DIRAC_Z1_ROUND_DONE"} <= subs
+    stale = m.leader_assignment_t()
+    stale.super_term, stale.zone, stale.leader_id, stale.leader_term = 1, 0, 2, 9
+    n.handle("DIRAC_LEADER", stale.encode(), 2.0)
+    assert 0 in n.leading  # an older term changes nothing
+    a.leader_id, a.leader_term = 2, 11
+    out = n.handle("DIRAC_LEADER", a.encode(), 3.0)
+    assert n.leading == {} and n.leaders[0] == (2, 11)
+    assert "DIRAC_Z0_DB_UPDATE" in {o.channel for o in out if isinstance(o, Unsubscribe)}
