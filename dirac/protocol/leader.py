@@ -16,7 +16,6 @@ super-leader names another, so two leaders never act for one zone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 import dirac_msgs as m
@@ -29,35 +28,10 @@ from .io import Output, publish
 from .jobs import assign
 from .migration import migration_targets
 from .snapshot import Blocked
+from .zone_state import ZoneState, assignment
 from .wire import zone_channel
 
 COLLECT, EXECUTE, WAIT, RECOVER = "collect", "execute", "wait", "recover"
-
-
-@dataclass
-class ZoneState:
-    """What a leader carries from round to round (all of it in the snapshot)."""
-
-    pool: dict[int, m.job_t] = field(default_factory=dict)  # open + assigned jobs
-    assigned: dict[int, m.job_assignment_t] = field(default_factory=dict)  # jobs and migrations
-    done: dict[int, tuple[int, int]] = field(default_factory=dict)  # job -> (robot, tick)
-    cells: dict[int, frozenset[Cell]] = field(default_factory=dict)  # where each member may stand
-    declared: set[int] = field(default_factory=set)  # declared dead
-    members: set[int] = field(default_factory=set)  # listed in the last snapshot
-
-    @classmethod
-    def from_snapshot(cls, s: m.zone_snapshot_t) -> "ZoneState":
-        z = cls()
-        z.pool = {j.job_id: j for j in s.jobs}
-        z.assigned = {a.job_id: a for a in s.assignments}
-        z.done = {j: (r, t) for j, r, t in zip(s.done_jobs, s.done_robots, s.done_ticks)}
-        for st in s.states:
-            z.cells[st.robot_id] = frozenset((st.cell,))
-            z.members.add(st.robot_id)
-        for r, c in zip(s.dead, s.dead_cells):
-            z.cells[r] = z.cells.get(r, frozenset()) | {c} if r not in z.members else z.cells[r]
-        z.declared = set(s.declared)
-        return z
 
 
 class ZoneLeader:
@@ -201,54 +175,27 @@ class ZoneLeader:
 
     def _update_jobs(self, listed: dict[int, m.agent_state_t], now: float) -> list[Output]:
         z, k = self.state, self.tick
-        self.confirm, self.to_ack = [], []
-        for job_id, robot in sorted(self.reports.items()):
-            a = z.assigned.get(job_id)
-            if a is not None and a.robot_id == robot and job_id >= 0:
-                z.done[job_id] = (robot, k)
-                del z.assigned[job_id]
-                z.pool.pop(job_id, None)
-                self.confirm.append((job_id, robot, a.cell))
-        for job_id, a in list(z.assigned.items()):
-            gone = a.robot_id in z.declared
-            if job_id < 0:  # a migration ends when the robot leaves the zone's band
-                s = listed.get(a.robot_id)
-                gone = gone or a.robot_id not in z.cells \
-                    or (s is not None and not self.layout.in_band(self.zone, s.cell)) \
-                    or (s is not None and s.status != m.agent_state_t.MIGRATING and k > a.tick + 1)
-            if gone:
-                del z.assigned[job_id]
-        for job_id, job in sorted(self.new_jobs.items()):
-            if job_id not in z.done and job_id not in z.pool:
-                z.pool[job_id] = job
-            self.to_ack.append(job_id)
+        self.confirm = z.settle_reports(self.reports, k)
+        z.drop_ended(listed, k, lambda c: self.layout.in_band(self.zone, c))
+        self.to_ack = z.hold(self.new_jobs)
         self.new_jobs = {}
-        busy = {a.robot_id for a in z.assigned.values()}
-        idle = {r for r, s in listed.items() if s.status == m.agent_state_t.IDLE and r not in busy
-                and self.layout.owner(s.cell) == self.zone}
-        out: list[Output] = []
+        idle = z.idle(listed, lambda c: self.layout.owner(c) == self.zone)
         for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
             moves = migration_targets(self.grid, self.layout, mandate.to_zone,
                                       {r: listed[r].cell for r in idle}, mandate.count)
             for i, (robot, cell) in enumerate(moves):
-                z.assigned[-1 - (mandate.mandate_id * 64 + i)] = self._assignment(
-                    -1 - (mandate.mandate_id * 64 + i), robot, cell, 0, 0)
+                mid = -1 - (mandate.mandate_id * 64 + i)  # migrations: negative ids
+                z.assigned[mid] = assignment(self.zone, self.term, k, mid, robot, cell, 0, 0)
                 idle.discard(robot)
             self.mandates_done.add(mandate.mandate_id)
         self.mandates = {}
+        out: list[Output] = []
         open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned]
         for job_id, robot, cost in assign(open_jobs, idle, self.bids):
             job = z.pool[job_id]
-            a = self._assignment(job_id, robot, job.cell, job.priority, cost)
-            z.assigned[job_id] = a
+            z.assigned[job_id] = a = assignment(self.zone, self.term, k, job_id, robot, job.cell, job.priority, cost)
             out.append(publish("DIRAC_ASSIGNMENTS", a))
         return out
-
-    def _assignment(self, job_id: int, robot: int, cell: Cell, priority: int, cost: int) -> m.job_assignment_t:
-        a = m.job_assignment_t()
-        a.job_id, a.robot_id, a.zone, a.term, a.tick = job_id, robot, self.zone, self.term, self.tick
-        a.cell, a.priority, a.cost = cell, priority, cost
-        return a
 
     def _complete(self, now: float, timed_out: bool) -> list[Output]:
         z = self.state

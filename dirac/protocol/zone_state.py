@@ -1,0 +1,88 @@
+"""A zone's agreed state between rounds, and the job bookkeeping on it.
+
+Everything here travels in the zone's snapshot (``ZoneState.from_snapshot``
+rebuilds it), so a new leader inherits the pool, the assignments and the
+completed jobs exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import dirac_msgs as m
+
+from ..world.grid import Cell
+
+InZone = Callable[[Cell], bool]
+
+
+def assignment(zone: int, term: int, tick: int, job_id: int, robot: int, cell: Cell,
+               priority: int, cost: int) -> m.job_assignment_t:
+    a = m.job_assignment_t()
+    a.job_id, a.robot_id, a.zone, a.term, a.tick = job_id, robot, zone, term, tick
+    a.cell, a.priority, a.cost = cell, priority, cost
+    return a
+
+
+@dataclass
+class ZoneState:
+    """What a leader carries from round to round (all of it in the snapshot)."""
+
+    pool: dict[int, m.job_t] = field(default_factory=dict)  # open + assigned jobs
+    assigned: dict[int, m.job_assignment_t] = field(default_factory=dict)  # jobs and migrations
+    done: dict[int, tuple[int, int]] = field(default_factory=dict)  # job -> (robot, tick)
+    cells: dict[int, frozenset[Cell]] = field(default_factory=dict)  # where each member may stand
+    declared: set[int] = field(default_factory=set)  # declared dead
+    members: set[int] = field(default_factory=set)  # listed in the last snapshot
+
+    @classmethod
+    def from_snapshot(cls, s: m.zone_snapshot_t) -> "ZoneState":
+        z = cls()
+        z.pool = {j.job_id: j for j in s.jobs}
+        z.assigned = {a.job_id: a for a in s.assignments}
+        z.done = {j: (r, t) for j, r, t in zip(s.done_jobs, s.done_robots, s.done_ticks)}
+        for st in s.states:
+            z.cells[st.robot_id] = frozenset((st.cell,))
+            z.members.add(st.robot_id)
+        for r, c in zip(s.dead, s.dead_cells):
+            z.cells[r] = z.cells.get(r, frozenset()) | {c} if r not in z.members else z.cells[r]
+        z.declared = set(s.declared)
+        return z
+
+    def settle_reports(self, reports: Mapping[int, int], tick: int) -> list[tuple[int, int, Cell]]:
+        """Done reports from the robots that hold the jobs: (job, robot, cell) completed."""
+        done = []
+        for job_id, robot in sorted(reports.items()):
+            a = self.assigned.get(job_id)
+            if a is not None and a.robot_id == robot and job_id >= 0:
+                self.done[job_id] = (robot, tick)
+                del self.assigned[job_id]
+                self.pool.pop(job_id, None)
+                done.append((job_id, robot, a.cell))
+        return done
+
+    def drop_ended(self, listed: Mapping[int, m.agent_state_t], tick: int, in_band: InZone) -> None:
+        """Assignments of dead robots go back to the pool; a migration ends
+        when its robot leaves the zone's band or stops migrating."""
+        for job_id, a in list(self.assigned.items()):
+            gone = a.robot_id in self.declared
+            if job_id < 0:
+                s = listed.get(a.robot_id)
+                gone = gone or a.robot_id not in self.cells or (s is not None and (
+                    not in_band(s.cell) or (s.status != m.agent_state_t.MIGRATING and tick > a.tick + 1)))
+            if gone:
+                del self.assigned[job_id]
+
+    def hold(self, new_jobs: Mapping[int, m.job_t]) -> list[int]:
+        """New jobs into the pool (never a done one twice); the ids to ack."""
+        for job_id, job in sorted(new_jobs.items()):
+            if job_id not in self.done and job_id not in self.pool:
+                self.pool[job_id] = job
+        return sorted(new_jobs)
+
+    def idle(self, listed: Mapping[int, m.agent_state_t], home: InZone) -> set[int]:
+        """Listed home members that are idle and hold no assignment."""
+        busy = {a.robot_id for a in self.assigned.values()}
+        return {r for r, s in listed.items()
+                if s.status == m.agent_state_t.IDLE and r not in busy and home(s.cell)}
