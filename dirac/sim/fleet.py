@@ -15,10 +15,9 @@ copy and runs its own planner; the digest is the same (a test checks).
 
 from __future__ import annotations
 
-import hashlib
 import heapq
 import time as wallclock
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -38,6 +37,7 @@ from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
+from .results import SimResult
 
 CONTROLLER = JobController.NODE
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
@@ -304,7 +304,6 @@ class FleetSim:
             self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: partition {sorted(group)}")
             self.open_windows.append((ev, 0.0))
         elif kind == "lossburst":
-            from dataclasses import replace
             self.net.set_link(replace(self.sc.faults.link, loss=float(ev.value)))
             self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: loss {ev.value}")
             self.open_windows.append((ev, 0.0))
@@ -347,7 +346,7 @@ class FleetSim:
         return {_robot(x) for x in target.split("+")}
 
     # ----------------------------------------------------------- results
-    def _result(self, wall: float) -> "SimResult":
+    def _result(self, wall: float) -> SimResult:
         return SimResult.of(self, wall)
 
 
@@ -357,87 +356,3 @@ def _robot(target: str | None) -> int:
 
 def _zone(target: str) -> int:
     return int(target.removeprefix("zone"))
-
-
-@dataclass
-class SimResult:
-    summary: dict
-    fault_log: list[str]
-
-    @classmethod
-    def of(cls, sim: FleetSim, wall: float) -> "SimResult":
-        sc, ctl = sim.sc, sim.controller
-        recs = ctl.records()
-        s = ctl.summary()
-        ticks = max(sim.max_tick, 0)
-        done = [(j, r.done) for j, r in recs.items() if r.done is not None]
-        lat = [sim.tick_at(d.ms) - sim.tick_at(recs[j].published_ms) for j, d in done]
-        lost = sim.lost_jobs()
-        h = hashlib.sha256(sim.world.digest().encode())
-        for j, d in done:
-            h.update(f"{j}:{d.robot}:{d.tick};".encode())
-        stats = sim.net.stats
-        robot_ticks = max(1, sim.n * max(ticks, 1))
-        summary = {
-            "agents": sim.n, "zones": len(sc.layout), "seed": sc.seed, "faults": str(sc.faults),
-            "balance": sc.balance,
-            "jobs_published": s["jobs_published"], "jobs_done": s["jobs_done"], "jobs_lost": len(lost),
-            "jobs_duplicated": s["jobs_duplicated"], "jobs_open": s["jobs_open"],
-            "finished": ctl.done(),
-            "collisions": sim.world.collisions(), "ticks": ticks,
-            "makespan": max((d.tick for _, d in done), default=0),
-            "mean_job_latency": float(np.mean(lat)) if lat else None,
-            "p95_job_latency": float(np.percentile(lat, 95)) if lat else None,
-            "leader_changes": sim.leader_changes,
-            "super_leader_changes": max(0, len(sim.super_terms) - 1),
-            "two_supers_in_a_term": sum(1 for v in sim.supers_by_term.values() if len(v) > 1),
-            "digest_splits": sim.digest_splits,
-            "messages_per_robot_per_tick": stats.messages / robot_ticks,
-            "bytes_per_robot_per_tick": stats.bytes / robot_ticks,
-            "sim_ms": sim.now, "wall_s": wall, "ticks_per_s": ticks / wall if wall > 0 else None,
-            "shortcuts": "decode once per publication, one shared planner" if sc.share else "none",
-            "digest": h.hexdigest(),
-        }
-        return cls(summary, sim.fault_log)
-
-    @property
-    def violations(self) -> dict[str, int]:
-        s = self.summary
-        return {k: s[k] for k in ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits",
-                                  "two_supers_in_a_term") if s[k]}
-
-
-def _tick_at(sim: FleetSim, ms: float | None) -> int:
-    import bisect
-    if ms is None:
-        return 0
-    return bisect.bisect_right(sim.tick_times, ms) - 1
-
-
-def _lost_jobs(sim: FleetSim) -> list[int]:
-    """Jobs a leader took (acked or assigned) that are neither done nor in the
-    freshest agreed state of their zone held by any live robot."""
-    freshest: dict[int, object] = {}
-    for node in sim.nodes.values():
-        for z, snap in node.agent.latest.items():
-            cur = freshest.get(z)
-            if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
-                freshest[z] = snap
-        for z, ldr in node.leading.items():
-            snap = ldr.snapshot
-            if snap is not None and snap.zone == z:
-                cur = freshest.get(z)
-                if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
-                    freshest[z] = snap
-    held = {j.job_id for s in freshest.values() for j in s.jobs}
-    held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.new_jobs}
-    lost = []
-    for j, r in sim.controller.records().items():
-        taken = r.acked_ms is not None or r.assignments
-        if taken and r.done is None and r.refused is None and j not in held:
-            lost.append(j)
-    return lost
-
-
-FleetSim.tick_at = _tick_at  # type: ignore[attr-defined]
-FleetSim.lost_jobs = _lost_jobs  # type: ignore[attr-defined]

@@ -1,0 +1,93 @@
+"""What a fleet simulation reports: its figures, its invariants, its digest."""
+
+from __future__ import annotations
+
+import bisect
+import hashlib
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .fleet import FleetSim
+
+
+@dataclass
+class SimResult:
+    summary: dict
+    fault_log: list[str]
+
+    @classmethod
+    def of(cls, sim: "FleetSim", wall: float) -> "SimResult":
+        sc, ctl = sim.sc, sim.controller
+        recs = ctl.records()
+        s = ctl.summary()
+        ticks = max(sim.max_tick, 0)
+        done = [(j, r.done) for j, r in recs.items() if r.done is not None]
+        lat = [tick_at(sim, d.ms) - tick_at(sim, recs[j].published_ms) for j, d in done]
+        lost = lost_jobs(sim)
+        h = hashlib.sha256(sim.world.digest().encode())
+        for j, d in done:
+            h.update(f"{j}:{d.robot}:{d.tick};".encode())
+        stats = sim.net.stats
+        robot_ticks = max(1, sim.n * max(ticks, 1))
+        summary = {
+            "agents": sim.n, "zones": len(sc.layout), "seed": sc.seed, "faults": str(sc.faults),
+            "balance": sc.balance,
+            "jobs_published": s["jobs_published"], "jobs_done": s["jobs_done"], "jobs_lost": len(lost),
+            "jobs_duplicated": s["jobs_duplicated"], "jobs_open": s["jobs_open"],
+            "finished": ctl.done(),
+            "collisions": sim.world.collisions(), "ticks": ticks,
+            "makespan": max((d.tick for _, d in done), default=0),
+            "mean_job_latency": float(np.mean(lat)) if lat else None,
+            "p95_job_latency": float(np.percentile(lat, 95)) if lat else None,
+            "leader_changes": sim.leader_changes,
+            "super_leader_changes": max(0, len(sim.super_terms) - 1),
+            "two_supers_in_a_term": sum(1 for v in sim.supers_by_term.values() if len(v) > 1),
+            "digest_splits": sim.digest_splits,
+            "messages_per_robot_per_tick": stats.messages / robot_ticks,
+            "bytes_per_robot_per_tick": stats.bytes / robot_ticks,
+            "sim_ms": sim.now, "wall_s": wall, "ticks_per_s": ticks / wall if wall > 0 else None,
+            "shortcuts": "decode once per publication, one shared planner" if sc.share else "none",
+            "digest": h.hexdigest(),
+        }
+        return cls(summary, sim.fault_log)
+
+    @property
+    def violations(self) -> dict[str, int]:
+        s = self.summary
+        return {k: s[k] for k in ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits",
+                                  "two_supers_in_a_term") if s[k]}
+
+
+def tick_at(sim: "FleetSim", ms: float | None) -> int:
+    """The fleet's tick at simulated time ``ms``."""
+    if ms is None:
+        return 0
+    return bisect.bisect_right(sim.tick_times, ms) - 1
+
+
+def lost_jobs(sim: "FleetSim") -> list[int]:
+    """Jobs a leader took (acked or assigned) that are neither done nor in the
+    freshest agreed state of their zone held by any live robot."""
+    freshest: dict[int, object] = {}
+    for node in sim.nodes.values():
+        for z, snap in node.agent.latest.items():
+            cur = freshest.get(z)
+            if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
+                freshest[z] = snap
+        for z, ldr in node.leading.items():
+            snap = ldr.snapshot
+            if snap is not None and snap.zone == z:
+                cur = freshest.get(z)
+                if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
+                    freshest[z] = snap
+    held = {j.job_id for s in freshest.values() for j in s.jobs}
+    held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.new_jobs}
+    lost = []
+    for j, r in sim.controller.records().items():
+        taken = r.acked_ms is not None or r.assignments
+        if taken and r.done is None and r.refused is None and j not in held:
+            lost.append(j)
+    return lost
