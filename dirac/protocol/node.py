@@ -50,6 +50,7 @@ class Node:
         self.super_term_seen = 0
         self.wire = WireStats()
         self.subs: set[str] = set()
+        self._key: tuple = ()
 
     # ----------------------------------------------------------- lifecycle
     def start(self, now: float) -> list[Output]:
@@ -68,7 +69,12 @@ class Node:
             want.update(SUPER_SUBS)
         return want
 
+    def _roles_key(self) -> tuple:
+        return (self.agent.memberships(), tuple(self.leading), self.super is not None,
+                self.voter.candidate_term is not None)
+
     def _resubscribe(self) -> list[Output]:
+        self._key = self._roles_key()
         want = self.wanted()
         out: list[Output] = [Unsubscribe(c) for c in sorted(self.subs - want)]
         out += [Subscribe(c) for c in sorted(want - self.subs)]
@@ -192,7 +198,7 @@ class Node:
 
     def _after(self, out: list[Output]) -> list[Output]:
         """Subscriptions follow memberships and roles."""
-        if self.wanted() != self.subs:
+        if self._roles_key() != self._key:
             out = out + self._resubscribe()
         return out
 
