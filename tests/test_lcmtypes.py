@@ -25,13 +25,13 @@ LCM_PREFIX = Path(lcm.__file__).resolve().parents[1]  # site-packages of the lcm
 CELL_MAX = 1024 * 1024 - 1
 TICK_BASE = 2**62
 ROBOT_FIELDS = {"robot_id", "leader_id", "voter_id", "candidate_id", "super_leader_id",
-                "members", "dead", "idle_robots", "declared", "done_robots"}
+                "members", "dead", "idle_robots", "declared", "done_robots", "home_robots"}
 CELL_FIELDS = {"cell", "intent", "goal", "from_cell", "to_cell", "route", "dead_cells"}
 TICK_FIELDS = {"tick", "committed_tick", "term", "super_term", "leader_term", "last_applied", "done_ticks", "stamp"}
 # Array lengths at realistic sizes (a zone of a 10k-robot fleet, a robot in 9 zones...).
 REAL_SIZES = {"n_zones": 9, "n_route": 32, "n_members": 1200, "n_states": 1200, "n_jobs": 500,
               "n_assignments": 500, "n_dead": 300, "n_idle": 1200,
-              "n_declared": 300, "n_done": 500}
+              "n_declared": 300, "n_done": 500, "n_home": 1200}
 SMALL = {k: 3 for k in REAL_SIZES}
 INT_BITS = {"int8_t": 8, "int16_t": 16, "int32_t": 32, "int64_t": 64}
 

@@ -92,6 +92,8 @@ def test_never_two_super_leaders_in_one_term(rounds):
 def summary(zone, leader, term, now, pop=5, cand=-1, cand_d=-1, lead_d=0, idle=0, open_jobs=0):
     s = m.zone_summary_t()
     s.zone, s.leader_id, s.term, s.population, s.stamp = zone, leader, term, pop, int(now)
+    s.home_robots = [100 * zone + i for i in range(pop)]  # distinct robots per zone
+    s.n_home = pop
     s.candidate_id, s.candidate_dist4, s.leader_dist4 = cand, cand_d, lead_d
     s.idle, s.open_jobs, s.idle_robots, s.n_idle = idle, open_jobs, list(range(idle)), idle
     return s
@@ -116,16 +118,21 @@ def test_names_the_reporter_closest_to_the_centroid_after_its_grace():
     assert named[4].leader_term == (1 << 24) + 1
 
 
-def test_lease_only_with_a_majority():
+def test_lease_only_with_a_majority_of_distinct_robots():
     sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
     sl.leaders[4] = (7, 99)
     sl.elected_at = -1e9  # its votes are old news
     assert msgs(sl.on_summary(summary(4, 7, 99, t, pop=5), t), "LEASE") == []  # 5 of 10 is no majority
+    r = report(400, 2, 9, t)  # a robot of zone 4 reporting too is no sixth robot
+    sl.on_report(r, t)
+    assert not sl.confident(t)
     sl.leaders[0] = (2, 98)
     sl.on_summary(summary(0, 2, 98, t, pop=1), t)
+    assert sl.confident(t)
     (lease,) = msgs(sl.on_summary(summary(4, 7, 99, t, pop=5), t), "LEASE")
     assert (lease.zone, lease.leader_id, lease.leader_term, lease.stamp) == (4, 7, 99, int(t))
+    assert not sl.confident(t + CFG.confidence_ms + 1)  # heard from nobody since
 
 
 def test_hysteresis_before_handing_leadership_over():

@@ -52,6 +52,7 @@ class ZoneLeader:
         self.lease_until = lease_until
         self.nbr_done: dict[int, int] = {}
         self.absent: dict[int, int] = {}
+        self.last_heard: dict[int, float] = {}  # robot -> when its state or ack last came
         self.new_jobs: dict[int, m.job_t] = {}
         self.to_ack: list[int] = []  # jobs in the current snapshot, acked when it commits
         self.confirm: list[tuple[int, int, Cell]] = []  # (job, robot, cell) done in the current snapshot
@@ -285,6 +286,7 @@ class ZoneLeader:
         elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             if self.snapshot is not None and msg.digest == self.snapshot.digest:
                 self.acks[msg.robot_id] = msg
+                self.last_heard[msg.robot_id] = now
                 if all(s.robot_id in self.acks for s in self.snapshot.states):
                     return self._complete(now, False)
         elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
@@ -301,6 +303,7 @@ class ZoneLeader:
     def _on_state(self, s: m.agent_state_t, now: float) -> list[Output]:
         if s.term != self.term:
             return []
+        self.last_heard[s.robot_id] = now
         if s.robot_id in self.state.declared:  # back from the dead: its report is the truth
             self.state.declared.discard(s.robot_id)
             self.absent.pop(s.robot_id, None)
@@ -398,6 +401,10 @@ class ZoneLeader:
         busy = {a.robot_id for a in z.assigned.values()}
         idle = sorted(st.robot_id for st in home if st.status == m.agent_state_t.IDLE and st.robot_id not in busy)
         s.population = len(home)
+        # only robots heard lately: a leader cut off must not vouch for members it lost
+        s.home_robots = sorted(st.robot_id for st in home
+                               if now - self.last_heard.get(st.robot_id, -1e18) <= self.cfg.confidence_ms)
+        s.n_home = len(s.home_robots)
         s.idle, s.idle_robots, s.n_idle = len(idle), idle, len(idle)
         s.open_jobs = sum(1 for j in z.pool if j not in z.assigned)
         s.assigned_jobs = sum(1 for j in z.assigned if j >= 0)

@@ -161,11 +161,17 @@ class SuperLeader:
         return (self.term << 24) | self.seq
 
     def confident(self, now: float) -> bool:
+        """Has it heard, within ``confidence_ms``, from more than half of the
+        roster — distinct robots, through their leaders' summaries or their
+        own election reports?"""
         w = self.cfg.confidence_ms
-        heard = sum(s.population for s, t in self.summaries.values()
-                    if now - t <= w and self.leaders.get(s.zone) == (s.leader_id, s.term))
-        heard += sum(1 for t in self.reporters.values() if now - t <= w)
-        return now < self.elected_at + w or 2 * heard > self.roster
+        if now < self.elected_at + w:
+            return True
+        heard = {r for r, t in self.reporters.items() if now - t <= w}
+        for s, t in self.summaries.values():
+            if now - t <= w and self.leaders.get(s.zone) == (s.leader_id, s.term):
+                heard.update(s.home_robots)
+        return 2 * len(heard) > self.roster
 
     # ----------------------------------------------------------- inputs
     def on_summary(self, s: m.zone_summary_t, now: float) -> list[Output]:
