@@ -32,6 +32,7 @@ from .snapshot import intact, newer
 from .wire import zone_channel
 
 S = m.agent_state_t
+FAREWELLS = 10  # ticks a robot tells a zone it left that it is gone (loss-proof)
 
 
 class Agent:
@@ -51,6 +52,7 @@ class Agent:
         self.route: tuple[Cell, ...] = ()
         self.reporting: int | None = None  # job reached, awaiting its zone's confirmation
         self.finished: set[int] = set()  # migrations carried out (their assignment may linger a round)
+        self.leaving: dict[int, int] = {}  # zone left -> ticks more to tell it so
         self.committed = -1  # last tick executed
         self.moving: Move | None = None
         self.latest: dict[int, m.zone_snapshot_t] = {}
@@ -121,9 +123,23 @@ class Agent:
             return []  # answered already (a retransmission for others)
         self.ticks[t.zone] = t
         self.sent.add(t.zone)
+        out: list[Output] = []
         if self.first_tick_at is None:
             self.first_tick_at = now
-        return self._submit(t) + self._maybe_act(now)
+            out = self._farewells()
+        return out + self._submit(t) + self._maybe_act(now)
+
+    def _farewells(self) -> list[Output]:
+        """Tell the zones it left where it is now, a few ticks running, so a
+        leader that lost its last ack does not keep its old cells blocked."""
+        out: list[Output] = []
+        for z in sorted(self.leaving):
+            if z in self.leaders:
+                out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.k, self.leaders[z][1])))
+            self.leaving[z] -= 1
+            if self.leaving[z] <= 0:
+                del self.leaving[z]
+        return out
 
     def _submit(self, t: m.tick_t) -> list[Output]:
         """Bids and a job report first: the state may be the last one the
@@ -215,7 +231,12 @@ class Agent:
         moved = cell != self.cell
         self.stats["moves" if moved else ("waits" if ok else "failed")] += 1
         ev, route = self._pending
+        before = set(self.memberships())
         self.cell, self.committed = cell, tick
+        for z in before - set(self.memberships()):
+            self.leaving[z] = FAREWELLS
+        for z in self.memberships():
+            self.leaving.pop(z, None)
         self._bookkeep(moved, ev, route)
         snaps = self.snaps
         self._take_assignments(list(snaps.values()))

@@ -53,6 +53,7 @@ class ZoneLeader:
         self.nbr_done: dict[int, int] = {}
         self.absent: dict[int, int] = {}
         self.last_heard: dict[int, float] = {}  # robot -> when its state or ack last came
+        self.newest: dict[int, int] = {}  # robot -> tick of its latest state
         self.new_jobs: dict[int, m.job_t] = {}
         self.to_ack: list[int] = []  # jobs in the current snapshot, acked when it commits
         self.confirm: list[tuple[int, int, Cell]] = []  # (job, robot, cell) done in the current snapshot
@@ -304,6 +305,18 @@ class ZoneLeader:
         if s.term != self.term:
             return []
         self.last_heard[s.robot_id] = now
+        if s.tick < self.newest.get(s.robot_id, -1):
+            return []  # overtaken by a later state of the same robot
+        self.newest[s.robot_id] = s.tick
+        if not self.layout.in_band(self.zone, s.cell):  # it left the zone: nothing to block
+            z = self.state
+            for d in (z.cells, self.absent):
+                d.pop(s.robot_id, None)
+            z.declared.discard(s.robot_id)
+            if self.phase == COLLECT and s.robot_id in self.expected:
+                self.expected.discard(s.robot_id)
+                return self._decide(now) if self._ready(now) else []
+            return []
         if s.robot_id in self.state.declared:  # back from the dead: its report is the truth
             self.state.declared.discard(s.robot_id)
             self.absent.pop(s.robot_id, None)
