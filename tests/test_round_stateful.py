@@ -32,7 +32,6 @@ class ZoneRound(RuleBasedStateMachine):
         self.accepted: set[int] = set()
         self.committed_jobs: set[int] = set()  # in a snapshot whose round completed
         self.confirmed: dict[int, int] = {}
-        self.ever_done: set[int] = set()
         self.ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0)
         self.ldr.on_timer(0.0)
         self.feed(self.ldr.on_timer(2 * CFG.state_timeout_ms))
@@ -107,7 +106,8 @@ class ZoneRound(RuleBasedStateMachine):
     def snapshots_agree_with_themselves(self):
         ticks = [s.tick for s in self.snaps]
         assert ticks == sorted(set(ticks)), "one snapshot per round, rounds in order"
-        for s in self.snaps[-2:]:
+        done_before: set[int] = set()
+        for s in self.snaps:
             assert snap.intact(s)
             held = [a.job_id for a in s.assignments if a.job_id >= 0]
             assert len(held) == len(set(held))
@@ -116,8 +116,8 @@ class ZoneRound(RuleBasedStateMachine):
             done = set(s.done_jobs)
             assert not done & {j.job_id for j in s.jobs} and not done & set(held)
             assert {j.job_id for j in s.jobs} >= set(held)
-            self.ever_done |= done
-            assert not self.ever_done & set(held), "a done job is never assigned again"
+            assert not done_before & set(held), "a done job is never assigned again"
+            done_before |= done
 
     @invariant()
     def done_only_by_its_holder(self):
