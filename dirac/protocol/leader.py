@@ -170,7 +170,9 @@ class ZoneLeader:
         self.deadline = now + self.cfg.exec_timeout_ms
         self.resend_at = now + self.cfg.retransmit_ms
         self.stats["rounds"] += 1
-        out.append(publish(self._ch("SNAPSHOT"), self.snapshot))
+        self.state_acks: set[int] = set()
+        self._snapshot_out = publish(self._ch("SNAPSHOT"), self.snapshot)  # encoded once
+        out.append(self._snapshot_out)
         if not listed:  # nobody to wait for
             out += self._complete(now, False)
         return out
@@ -284,6 +286,8 @@ class ZoneLeader:
             self.bids.setdefault(msg.robot_id, {})[msg.job_id] = msg.cost
         elif topic == "JOB_REPORT" and self.phase == COLLECT and msg.term == -1:
             self.reports.setdefault(msg.job_id, msg.robot_id)
+        elif topic == "STATE_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
+            self.state_acks.add(msg.robot_id)
         elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             if self.snapshot is not None and msg.digest == self.snapshot.digest:
                 self.acks[msg.robot_id] = msg
@@ -394,8 +398,12 @@ class ZoneLeader:
             if now >= self.deadline:
                 out += self._complete(now, True)
             elif now >= self.resend_at:
-                out.append(publish(self._ch("SNAPSHOT"), self.snapshot))
-                self.resend_at = now + self.cfg.retransmit_ms
+                # soon while someone may lack the snapshot; slowly while only
+                # tick acks are missing (moves take their time; a lost ack is re-sent)
+                out.append(self._snapshot_out)
+                lacking = any(s.robot_id not in self.state_acks and s.robot_id not in self.acks
+                              for s in self.snapshot.states)
+                self.resend_at = now + self.cfg.retransmit_ms * (1 if lacking else 4)
         elif self.phase == WAIT:
             out += self._try_open(now)
             if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it

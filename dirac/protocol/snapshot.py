@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from typing import Iterable, NamedTuple
 
 import dirac_msgs as m
@@ -24,8 +25,22 @@ def seal(snap: m.zone_snapshot_t) -> m.zone_snapshot_t:
     return snap
 
 
+_verified: "OrderedDict[int, m.zone_snapshot_t]" = OrderedDict()
+
+
 def intact(snap: m.zone_snapshot_t) -> bool:
-    return snap.digest == digest_of(snap)
+    """Does the digest match the content? A decoded object is checked once
+    (the simulator hands one decoded payload to every receiver); the object
+    is kept alive while remembered so its id cannot be reused."""
+    key = id(snap)
+    if _verified.get(key) is snap:
+        return True
+    if snap.digest != digest_of(snap):
+        return False
+    _verified[key] = snap
+    while len(_verified) > 4096:
+        _verified.popitem(last=False)
+    return True
 
 
 class Blocked(NamedTuple):
