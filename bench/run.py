@@ -16,6 +16,8 @@ from typing import Sequence
 BENCHMARKS: tuple[str, ...] = (
     "mapf_bench",
     "lifelong_bench",
+    "fleet_bench",
+    "scale_bench",
 )
 
 

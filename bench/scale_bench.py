@@ -1,0 +1,501 @@
+"""The fleet protocol at scale: 100, 1,000 and 10,000 robots on LoRR's warehouse_large.
+
+Each row runs the whole protocol in the fleet simulator (``FleetSim``: every
+robot's node, the job controller and the world, over the simulated network;
+no faults, load balancing on, the simulator's default shortcuts) on the
+League of Robot Runners warehouse_large map (140x500), robots on seeded
+random free cells, zones sized so that a zone holds about ZONE_TARGET robots,
+for a bounded number of ticks (the run stops at max_ticks).
+
+Jobs arrive at the same rate per robot in every row: ceil(N/10 * ticks/30)
+jobs on uniform random free cells, released uniformly over the first
+ticks x 100 ms of simulated time (so that there is work until the end of a
+run; with them all released at once, 100 robots finish their 10 jobs before
+tick 40 and the run stops).
+
+Time is measured around ``FleetSim.run()`` and at each new tick (a subclass
+stamps ``_advance``): *setup* is building the FleetSim (spawning the nodes),
+*start-up* the wall time until the first move (tick 0; elections happen in
+the first simulated seconds), and the tick rate and per-robot cost are over
+the ticks after the first move. The messages per robot per tick are counted
+the same way (after the first move) and, for reference, over the whole run
+as the result's summary counts them.
+
+    .venv/bin/python bench/scale_bench.py            # ~15 min (the 10,000-robot row ~10 min)
+    .venv/bin/python bench/scale_bench.py --quick    # 30 / 10 / 5 ticks
+    .venv/bin/python bench/scale_bench.py --robots 100,1000 --ticks 20
+
+Writes bench/out/scale.md, scale.json and scale.png. Exit status 1 if a run
+raised or had a collision (or another safety violation). No timing is
+asserted: the targets are printed beside the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import resource
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from common import (
+    DEFAULT_DATA,
+    DEFAULT_OUT,
+    BarPanel,
+    Progress,
+    fmt,
+    fmt_time,
+    markdown_table,
+    run_meta,
+    warn,
+    write_json,
+    write_png,
+    write_text,
+)
+
+from dirac.jobs_stream import random_jobs
+from dirac.sim.fleet import FleetSim, Scenario, random_starts
+from dirac.world.grid import Grid
+from dirac.world.movingai import read_map
+from dirac.world.zones import ZoneLayout
+
+MAP_NAME = "warehouse_large.map"
+LORR_DIR = ("mapf", "lorr")
+ROBOTS = (100, 1000, 10000)
+TICKS = {100: 100, 1000: 60, 10000: 30}
+QUICK_TICKS = {100: 30, 1000: 10, 10000: 5}
+MIN_TICKS = 5
+BUDGET_S = 600.0  # per row: ticks are cut (to at least MIN_TICKS) when the estimate exceeds it
+ZONE_TARGET = 75  # robots per zone
+JOBS_PER_ROBOT_PER_TICK = 1 / 300  # N/10 jobs per 30 ticks
+OVERLAP = 1
+SEED = 0
+PROGRESS_EVERY_S = 20.0
+
+TARGET_TICKS_PER_S = 1.0  # at 10,000 robots
+TARGET_GROWTH = 1.5  # per-robot cost, 10,000 robots vs 100
+SAFETY = ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits", "two_supers_in_a_term")
+
+
+def zones_for(n: int, height: int, width: int, per_zone: int = ZONE_TARGET) -> tuple[int, int]:
+    """RxC zones of about ``per_zone`` robots each, as square as the map allows."""
+    z = max(1, round(n / per_zone))
+    rows = max(1, min(height, round(math.sqrt(z * height / width))))
+    cols = max(1, min(width, round(z / rows)))
+    return rows, cols
+
+
+def jobs_for(n: int, ticks: int) -> int:
+    return max(1, math.ceil(n * ticks * JOBS_PER_ROBOT_PER_TICK))
+
+
+class TimedSim(FleetSim):
+    """FleetSim that stamps the wall time and the network's counters when a tick is first reached."""
+
+    def __init__(self, sc: Scenario, on_tick: Callable[[TimedSim], None] | None = None) -> None:
+        super().__init__(sc, progress=self._progress)
+        self.on_tick = on_tick
+        self.stamps: list[float] = []  # wall time tick k was first reached
+        self.first_move: tuple[float, int, int] | None = None  # (wall, messages, bytes) at tick 0
+
+    def _mark(self) -> None:
+        now = time.perf_counter()
+        while len(self.stamps) <= self.max_tick:
+            self.stamps.append(now)
+        if self.first_move is None and self.max_tick >= 0:
+            self.first_move = (now, self.net.stats.messages, self.net.stats.bytes)
+        if self.on_tick:
+            self.on_tick(self)
+
+    def _progress(self, tick: int, done: int, total: int) -> None:  # public hook: ticks 0, 50, ...
+        self._mark()
+
+    if hasattr(FleetSim, "_advance"):  # every new tick, where the simulator has the hook
+        def _advance(self, tick: int) -> None:
+            super()._advance(tick)
+            self._mark()
+
+
+@dataclass
+class Record:
+    robots: int
+    zones: str
+    zone_count: int
+    robots_per_zone: float
+    robots_per_zone_max: int  # by the start cells' owning zones
+    jobs: int
+    ticks_planned: int
+    ticks_cut: str | None = None  # why fewer ticks than planned
+    status: str = "error"  # ok | unsafe | error
+    ticks: int | None = None
+    setup_s: float | None = None  # FleetSim() construction
+    startup_s: float | None = None  # run() until tick 0
+    startup_sim_ms: float | None = None
+    wall_s: float | None = None  # run(), the result's wall_s
+    steady_s: float | None = None  # tick 0 until the end of run()
+    ticks_per_s: float | None = None  # ticks / steady_s
+    us_per_robot_tick: float | None = None  # steady_s / (ticks * N)
+    us_per_robot_tick_whole: float | None = None  # wall_s / (ticks * N), start-up included
+    sim_ms_per_tick: float | None = None
+    msgs_per_robot_tick: float | None = None  # after the first move
+    bytes_per_robot_tick: float | None = None
+    msgs_per_robot_tick_whole: float | None = None  # the result's summary (start-up included)
+    bytes_per_robot_tick_whole: float | None = None
+    collisions: int | None = None
+    violations: dict[str, int] = field(default_factory=dict)
+    jobs_done: int | None = None
+    jobs_published: int | None = None
+    leader_changes: int | None = None
+    shortcuts: str | None = None
+    peak_rss_mb: float | None = None  # the process's peak so far
+    error: str | None = None
+    tick_wall_s: list[float] = field(default_factory=list, repr=False)  # since run() began, per tick
+    summary: dict[str, Any] = field(default_factory=dict, repr=False)
+
+
+class TickPrinter:
+    """A progress line on stderr every PROGRESS_EVERY_S seconds of a run."""
+
+    def __init__(self, ticks: int) -> None:
+        self.ticks = ticks
+        self.last = time.perf_counter()
+        self.printed = False
+
+    def __call__(self, sim: TimedSim) -> None:
+        now = time.perf_counter()
+        if now - self.last < PROGRESS_EVERY_S or sim.first_move is None:
+            return
+        self.last = now
+        t = sim.max_tick
+        head = "" if self.printed else "\n"
+        self.printed = True
+        rate = t / (now - sim.first_move[0]) if t > 0 else None
+        eta = (self.ticks - t) / rate if rate else None
+        print(f"{head}    tick {t}/{self.ticks}: {fmt(rate, 3)} ticks/s, eta {fmt(eta, 0)} s",
+              file=sys.stderr, flush=True)
+
+
+def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Record:
+    rows, cols = zones_for(n, grid.height, grid.width)
+    layout = ZoneLayout(grid.height, grid.width, rows, cols, OVERLAP)
+    rng = np.random.default_rng(seed)
+    starts = random_starts(grid, n, rng)
+    owners = np.bincount([layout.owner(c) for c in starts], minlength=len(layout))
+    j = jobs_for(n, ticks)
+    rec = Record(n, f"{rows}x{cols}", len(layout), n / len(layout), int(owners.max()), j, ticks, cut)
+    try:
+        sc0 = Scenario(grid, layout, starts, [], seed=seed, balance=True, max_ticks=ticks)
+        jobs = random_jobs(grid, layout, j, rng, spread="uniform", window_ms=ticks * sc0.step_ms)
+        sc = replace(sc0, jobs=jobs)
+        printer = TickPrinter(ticks)
+        t0 = time.perf_counter()
+        sim = TimedSim(sc, printer)
+        t1 = time.perf_counter()
+        res = sim.run()
+        t2 = time.perf_counter()
+        s = res.summary
+        rec.summary = s
+        rec.setup_s = t1 - t0
+        rec.wall_s = s["wall_s"]
+        rec.ticks = s["ticks"]
+        rec.tick_wall_s = [round(x - t1, 4) for x in sim.stamps]
+        rec.msgs_per_robot_tick_whole = s["messages_per_robot_per_tick"]
+        rec.bytes_per_robot_tick_whole = s["bytes_per_robot_per_tick"]
+        if rec.ticks:
+            rec.us_per_robot_tick_whole = rec.wall_s / (rec.ticks * n) * 1e6
+        if sim.first_move is not None and rec.ticks:
+            w0, m0, b0 = sim.first_move
+            rec.startup_s = w0 - t1
+            rec.startup_sim_ms = sim.tick_times[0] if sim.tick_times else None
+            rec.steady_s = t2 - w0
+            rec.ticks_per_s = rec.ticks / rec.steady_s
+            rec.us_per_robot_tick = rec.steady_s / (rec.ticks * n) * 1e6
+            stats = sim.net.stats
+            rec.msgs_per_robot_tick = (stats.messages - m0) / (rec.ticks * n)
+            rec.bytes_per_robot_tick = (stats.bytes - b0) / (rec.ticks * n)
+            if sim.tick_times:
+                rec.sim_ms_per_tick = (s["sim_ms"] - sim.tick_times[0]) / rec.ticks
+        rec.collisions = s["collisions"]
+        rec.jobs_done, rec.jobs_published = s["jobs_done"], s["jobs_published"]
+        rec.leader_changes = s["leader_changes"]
+        rec.shortcuts = s.get("shortcuts")
+        rec.violations = {k: s[k] for k in SAFETY if s.get(k)}
+        rec.status = "unsafe" if rec.violations else "ok"
+        del sim, res
+    except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
+        rec.error = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        traceback.print_exc(file=sys.stderr)
+    rec.peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return rec
+
+
+def plan_ticks(n: int, wanted: int, previous: Sequence[Record], budget: float) -> tuple[int, str | None]:
+    """``wanted``, or fewer (at least MIN_TICKS) if the last row's per-robot cost says it would
+    not fit the budget; the reason when cut."""
+    prev = next((r for r in reversed(previous) if r.us_per_robot_tick and r.startup_s is not None), None)
+    if prev is None:
+        return wanted, None
+    grow = n / prev.robots
+    per_tick = prev.us_per_robot_tick * 1e-6 * n * 1.25  # a margin for growth
+    startup = (prev.setup_s or 0) * grow + prev.startup_s * grow
+    est = startup + per_tick * wanted
+    if est <= budget:
+        return wanted, None
+    ticks = max(MIN_TICKS, int((budget - startup) // per_tick))
+    if ticks >= wanted:
+        return wanted, None
+    return ticks, (f"cut from {wanted} to {ticks} ticks: {wanted} would take ~{est:.0f} s (estimated from the "
+                   f"{prev.robots}-robot row: {prev.us_per_robot_tick:.0f} us per robot-tick x 1.25, start-up "
+                   f"scaled by {grow:g}), over the {budget:.0f} s budget")
+
+
+# --------------------------------------------------------------------------- #
+# Tables
+# --------------------------------------------------------------------------- #
+
+
+def ratio(a: float | None, b: float | None) -> float | None:
+    return a / b if a is not None and b else None
+
+
+def timing_table(records: Sequence[Record]) -> str:
+    base = next((r for r in records if r.robots == 100 and r.us_per_robot_tick), None)
+    headers = ["robots", "zones", "robots/zone (max)", "jobs", "ticks", "setup s", "start-up s",
+               "start-up sim ms", "wall s", "ticks/s", "target", "us/robot-tick", "x 100 row", "target",
+               "us/robot-tick whole run", "sim ms/tick", "peak RSS MB"]
+    body = []
+    for r in records:
+        big = r.robots >= 10000
+        body.append([r.robots, r.zones, f"{r.robots_per_zone:.0f} ({r.robots_per_zone_max})", r.jobs,
+                     (r.ticks if r.ticks is not None else "–") if not r.ticks_cut else f"{r.ticks}*",
+                     fmt_time(r.setup_s), fmt_time(r.startup_s), fmt(r.startup_sim_ms, 0), fmt_time(r.wall_s),
+                     fmt(r.ticks_per_s, 3), f">= {TARGET_TICKS_PER_S:g}" if big else None,
+                     fmt(r.us_per_robot_tick, 0),
+                     fmt(ratio(r.us_per_robot_tick, base.us_per_robot_tick if base else None), 2),
+                     f"<= {TARGET_GROWTH:g}" if big else None,
+                     fmt(r.us_per_robot_tick_whole, 0), fmt(r.sim_ms_per_tick, 1), fmt(r.peak_rss_mb, 0)])
+    return markdown_table(headers, body)
+
+
+def traffic_table(records: Sequence[Record]) -> str:
+    base = next((r for r in records if r.robots == 100 and r.msgs_per_robot_tick), None)
+    headers = ["robots", "msg/robot/tick", "x 100 row", "target", "bytes/robot/tick",
+               "msg/robot/tick whole run", "bytes/robot/tick whole run", "collisions", "jobs done/published",
+               "leader changes", "status"]
+    body = []
+    for r in records:
+        status = {"ok": "ok", "unsafe": f"UNSAFE {r.violations}", "error": f"ERROR {r.error}"}[r.status]
+        body.append([r.robots, fmt(r.msgs_per_robot_tick, 2),
+                     fmt(ratio(r.msgs_per_robot_tick, base.msgs_per_robot_tick if base else None), 2),
+                     "constant (1.00)" if r.robots != 100 else None, fmt(r.bytes_per_robot_tick, 0),
+                     fmt(r.msgs_per_robot_tick_whole, 2), fmt(r.bytes_per_robot_tick_whole, 0),
+                     r.collisions, f"{r.jobs_done}/{r.jobs_published}" if r.jobs_done is not None else None,
+                     r.leader_changes, status])
+    return markdown_table(headers, body)
+
+
+def target_lines(records: Sequence[Record]) -> list[str]:
+    """Each target beside the figure it is about, with met / NOT met."""
+    def row(n: int) -> Record | None:
+        return next((r for r in records if r.robots == n and r.status != "error"), None)
+
+    base, big = row(100), row(10000)
+    out = []
+    if big and big.ticks_per_s is not None:
+        met = big.ticks_per_s >= TARGET_TICKS_PER_S
+        out.append(f">= {TARGET_TICKS_PER_S:g} tick/s at 10,000 robots: {big.ticks_per_s:.3f} ticks/s "
+                   f"({'met' if met else f'NOT met, {TARGET_TICKS_PER_S / big.ticks_per_s:.0f}x short'})")
+    else:
+        out.append("ticks/s at 10,000 robots: not measured (no 10,000-robot row)")
+    if base and big and base.us_per_robot_tick and big.us_per_robot_tick:
+        g = big.us_per_robot_tick / base.us_per_robot_tick
+        out.append(f"per-robot cost growth 100 -> 10,000 robots <= {TARGET_GROWTH:g}x: "
+                   f"{base.us_per_robot_tick:.0f} -> {big.us_per_robot_tick:.0f} us/robot-tick = {g:.2f}x "
+                   f"({'met' if g <= TARGET_GROWTH else 'NOT met'})")
+    if base and base.msgs_per_robot_tick:
+        vals = [(r.robots, r.msgs_per_robot_tick) for r in records if r.msgs_per_robot_tick]
+        spread = max(v for _, v in vals) / min(v for _, v in vals)
+        out.append("messages per robot per tick constant: " + ", ".join(f"{n}: {v:.2f}" for n, v in vals)
+                   + f" (max/min {spread:.2f}; {'constant within 10%' if spread <= 1.1 else 'NOT constant'}"
+                   + (", falling with the fleet size" if vals == sorted(vals, key=lambda x: -x[1]) and spread > 1.1
+                      else "") + ")")
+    starts = [(r.robots, r.startup_s) for r in records if r.startup_s is not None]
+    if len(starts) > 1:
+        out.append("start-up (not a target; wall s until the first move): "
+                   + ", ".join(f"{n}: {fmt_time(v)} s" for n, v in starts))
+    return out
+
+
+def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[Record], seed: int,
+           quick: bool, wall: float) -> str:
+    shortcuts = sorted({r.shortcuts for r in records if r.shortcuts})
+    lines = [
+        "# Scale benchmark: the fleet protocol on LoRR warehouse_large", "",
+        (f"seed {seed}{', --quick' if quick else ''}; git {meta['git']}, {meta['date']}, Python {meta['python']}, "
+        f"{meta['machine']}; {wall:.0f} s wall in all."),
+        "",
+        (f"Map `{map_path}` ({grid.height}x{grid.width}, {len(grid.free_cells())} free cells). Per row: "
+        f"`FleetSim` (no faults, balance on, overlap {OVERLAP}), N robots on `random_starts` "
+        f"(np.random.default_rng({seed})), RxC zones of about {ZONE_TARGET} robots "
+        "(robots/zone: mean, and the most any zone's core holds at the start), "
+        f"ceil(N/10 x ticks/30) uniform jobs released uniformly over the first ticks x 100 ms "
+        "(the same arrival rate per robot in every row), the run stopped at max_ticks. "
+        f"Simulator shortcuts on: {'; '.join(shortcuts) or 'unknown'}."),
+        "",
+        ("Times are wall clock on a shared 2-core machine, measured around `FleetSim()` (setup: spawning the "
+        "nodes) and `run()`, with a stamp when each tick is first reached: start-up = run() until the first "
+        "move (tick 0; the elections), ticks/s and us/robot-tick = over the ticks after the first move "
+        "(timed, not from sim_ms); `whole run` = the result's wall_s / (ticks x N), start-up included. "
+        "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
+        "(start-up included). Targets: >= 1 tick/s at 10,000 robots, per-robot cost growth <= 1.5x from 100 to "
+        "10,000 robots, messages per robot per tick constant."),
+        "",
+        "## Time", "", timing_table(records), "",
+        "## Traffic and safety", "", traffic_table(records), "",
+        "## Targets (printed, not asserted)", "",
+        *[f"- {t}" for t in target_lines(records)], "",
+        "## Notes", "",
+    ]
+    notes = [f"{r.robots} robots: {r.ticks_cut}" for r in records if r.ticks_cut]
+    if any(r.ticks_cut for r in records):
+        notes.append("`*`: fewer ticks than planned (see above).")
+    notes += [f"{r.robots} robots: ERROR {r.error}" for r in records if r.status == "error"]
+    notes += [f"{r.robots} robots: UNSAFE {r.violations}" for r in records if r.status == "unsafe"]
+    lines += [f"- {n}" for n in notes or ["none"]]
+    return "\n".join(lines) + "\n"
+
+
+def plot(path: Path, records: Sequence[Record]) -> None:
+    ok = [r for r in records if r.status != "error"]
+    if not ok:
+        return
+    groups = [f"{r.robots} robots ({r.zones})" for r in ok]
+    base = next((r.us_per_robot_tick for r in ok if r.robots == 100 and r.us_per_robot_tick), None)
+    base_msgs = next((r.msgs_per_robot_tick for r in ok if r.robots == 100 and r.msgs_per_robot_tick), None)
+    panels = [
+        BarPanel("wall time per robot per tick, after the first move (target: <= 1.5x the 100-robot row)",
+                 "microseconds", groups, {"us / robot-tick": [r.us_per_robot_tick for r in ok],
+                                          "whole run (start-up included)": [r.us_per_robot_tick_whole for r in ok]},
+                 [base * TARGET_GROWTH if base else None for _ in ok], "1.5x the 100-robot row"),
+        BarPanel("ticks per second after the first move (target: >= 1 at 10,000 robots)", "ticks / s", groups,
+                 {"ticks/s": [r.ticks_per_s for r in ok]},
+                 [TARGET_TICKS_PER_S if r.robots >= 10000 else None for r in ok], "target", log=True),
+        BarPanel("messages per robot per tick (target: constant)", "publications / robot / tick", groups,
+                 {"after the first move": [r.msgs_per_robot_tick for r in ok],
+                  "whole run": [r.msgs_per_robot_tick_whole for r in ok]},
+                 [base_msgs for _ in ok], "the 100-robot row"),
+    ]
+    write_png(path, panels, "DiRAC fleet protocol at scale (LoRR warehouse_large, FleetSim)")
+
+
+# --------------------------------------------------------------------------- #
+# Command line
+# --------------------------------------------------------------------------- #
+
+
+def find_map(data: Path) -> Path | None:
+    lorr = data.joinpath(*LORR_DIR)
+    if not lorr.is_dir():
+        return None
+    found = sorted(lorr.rglob(MAP_NAME))
+    return found[0] if found else None
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="ticks " + ", ".join(
+        f"{n}: {t}" for n, t in QUICK_TICKS.items()))
+    ap.add_argument("--robots", default=",".join(map(str, ROBOTS)), help="comma-separated fleet sizes")
+    ap.add_argument("--ticks", type=int, help="max_ticks for every row (default: " + ", ".join(
+        f"{n}: {t}" for n, t in TICKS.items()) + ")")
+    ap.add_argument("--budget", type=float, default=BUDGET_S,
+                    help=f"seconds per row before its ticks are cut, to at least {MIN_TICKS} (default {BUDGET_S:g})")
+    ap.add_argument("--seed", type=int, default=SEED)
+    ap.add_argument("--map", type=Path, help=f"the map (default: {MAP_NAME} under <data>/mapf/lorr)")
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help=f"shared data dir (default {DEFAULT_DATA})")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output dir (default {DEFAULT_OUT})")
+    args = ap.parse_args(argv)
+    try:
+        args.robot_list = [int(x) for x in args.robots.split(",") if x.strip()]
+    except ValueError:
+        ap.error(f"bad --robots {args.robots!r}")
+    if not args.robot_list or min(args.robot_list) < 1:
+        ap.error("--robots needs positive fleet sizes")
+    if args.ticks is not None and args.ticks < 1:
+        ap.error("--ticks must be at least 1")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    started = time.perf_counter()
+    map_path = args.map or find_map(args.data)
+    if map_path is None or not map_path.is_file():
+        where = args.map or args.data.joinpath(*LORR_DIR)
+        print(f"scale benchmark skipped: no {MAP_NAME} found at {where} "
+              "(the League of Robot Runners data is not installed)", flush=True)
+        return 0
+    meta = run_meta(sys.argv if argv is None else ["scale_bench.py", *argv])
+    grid = read_map(map_path)
+    print(f"scale benchmark: {map_path} ({grid.height}x{grid.width}, {len(grid.free_cells())} free cells), "
+          f"seed {args.seed}, budget {args.budget:.0f} s per row", flush=True)
+    progress = Progress(len(args.robot_list))
+    records: list[Record] = []
+    for n in args.robot_list:
+        wanted = args.ticks or (QUICK_TICKS if args.quick else TICKS).get(n, 30)
+        ticks, cut = plan_ticks(n, wanted, records, args.budget)
+        if cut:
+            print(f"{n} robots: {cut}", flush=True)
+        rows, cols = zones_for(n, grid.height, grid.width)
+        progress.start(f"{n} robots, zones {rows}x{cols} ({n / (rows * cols):.0f} robots/zone), "
+                       f"{jobs_for(n, ticks)} jobs, {ticks} ticks")
+        rec = run_one(grid, n, ticks, args.seed, cut)
+        records.append(rec)
+        if rec.status == "error":
+            progress.done(f"ERROR {rec.error}")
+        else:
+            progress.done(f"{rec.ticks} ticks, setup {fmt_time(rec.setup_s)} s, start-up {fmt_time(rec.startup_s)} s, "
+                          f"{fmt(rec.ticks_per_s, 3)} ticks/s, {fmt(rec.us_per_robot_tick, 0)} us/robot-tick, "
+                          f"{fmt(rec.msgs_per_robot_tick, 2)} msg/robot/tick, {rec.collisions} collisions"
+                          + (f" UNSAFE {rec.violations}" if rec.violations else ""))
+        if rec.shortcuts:
+            print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
+    wall = time.perf_counter() - started
+    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall)
+    print()
+    print(summary, flush=True)
+    md, js, png = args.out / "scale.md", args.out / "scale.json", args.out / "scale.png"
+    write_text(md, summary)
+    write_json(js, {
+        "benchmark": "scale", "meta": meta, "wall_s": wall,
+        "settings": {"quick": args.quick, "robots": args.robot_list, "seed": args.seed, "map": str(map_path),
+                     "budget_s": args.budget, "zone_target": ZONE_TARGET, "overlap": OVERLAP,
+                     "jobs_per_robot_per_tick": JOBS_PER_ROBOT_PER_TICK, "faults": "none", "balance": True},
+        "targets": {"ticks_per_s_at_10000": TARGET_TICKS_PER_S, "per_robot_growth_100_to_10000": TARGET_GROWTH,
+                    "messages_per_robot_per_tick": "constant"},
+        "records": [asdict(r) for r in records],
+    })
+    written = [md, js]
+    try:
+        plot(png, records)
+        if png.is_file():
+            written.append(png)
+    except Exception as exc:  # noqa: BLE001 - the tables are written anyway
+        warn(f"plot failed: {exc!r}")
+    for p in written:
+        print(f"wrote {p}")
+    print(f"scale benchmark: {len(records)} rows, {wall:.0f} s wall", flush=True)
+    bad = [r for r in records if r.status != "ok"]
+    if bad:
+        warn(f"{len(bad)} row(s) unsafe or failed: see {js}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
