@@ -95,8 +95,11 @@ class ZoneLeader:
         best = self.best
         if best is not None:
             self.state = ZoneState.from_snapshot(best)
+        # neighbours run at most one round ahead of this zone: a leader that
+        # knows nothing (restarted, alone) still starts on the fleet's clock
         top = max([best.tick if best else -1, self.tick - 1]
-                  + [s.committed_tick for s in self.states.values()])
+                  + [s.committed_tick for s in self.states.values()]
+                  + [t - 1 for t in self.nbr_done.values()])
         for r, s in self.states.items():
             self.state.cells[r] = frozenset((s.cell,))
         for r in (self.expected | self.state.members) - set(self.states):  # unknown moves: cell and every neighbour

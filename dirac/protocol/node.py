@@ -104,6 +104,8 @@ class Node:
         if topic == "RESYNC" and msg.robot_id == self.robot and msg.leader_id != self.robot:
             out += a.on_resync(msg, now)
         if topic == "ROUND_DONE":
+            if zone not in self.leaders and msg.term <= self.terms.get(zone, -1):
+                return out  # from a leader of a zone since fallen vacant
             for ldr in self.leading.values():
                 if zone in self.layout.neighbours(ldr.zone):
                     out += ldr.handle(topic, msg, now)
@@ -162,7 +164,7 @@ class Node:
         if a.leader_id == self.robot:
             self.leading[a.zone] = ZoneLeader(
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
-                self.agent.latest.get(a.zone), self.agent.committed, now, lambda: self.agent.cell,
+                self.agent.latest.get(a.zone), max(self.agent.committed, a.tick), now, lambda: self.agent.cell,
             )
         return []
 

@@ -150,6 +150,7 @@ class SuperLeader:
         self.better: dict[int, int] = {}  # zone -> summaries in a row a candidate led
         self.wanted: dict[int, float] = {}  # leaderless zone -> last time a job for it came
         self.named: dict[int, float] = {}  # zone -> when its leader was named
+        self.last_tick: dict[int, int] = {}  # zone -> latest round it heard of (a new leader starts past it)
         self.seq = 0
         self.next_beat = now
         self.next_balance = now + config.balance_ms
@@ -181,6 +182,7 @@ class SuperLeader:
         if cur != (s.leader_id, s.term):
             return []
         self.summaries[s.zone] = (s, now)
+        self.last_tick[s.zone] = max(self.last_tick.get(s.zone, -1), s.tick)
         if s.candidate_id >= 0 and s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4:
             self.better[s.zone] = self.better.get(s.zone, 0) + 1
         else:
@@ -233,6 +235,7 @@ class SuperLeader:
     def _assignment(self, zone: int, leader: int, term: int) -> m.leader_assignment_t:
         a = m.leader_assignment_t()
         a.super_term, a.super_leader_id, a.zone, a.leader_id, a.leader_term = self.term, self.me, zone, leader, term
+        a.tick = self.last_tick.get(zone, -2) + 1  # its old leader may have finished one more
         return a
 
     def _elect(self, now: float) -> list[Output]:
@@ -257,7 +260,7 @@ class SuperLeader:
                 if outsider is not None:
                     cands = [(1 << 62, outsider)]
             if not cands:
-                if silent and cur is not None and cur[0] != VACANT and summary is not None:
+                if silent and (cur is None or cur[0] != VACANT) and now >= self.grace_until + self.cfg.leader_timeout_ms:
                     out.append(self._name(z, VACANT, now))  # nobody there: neighbours stop waiting on it
                 continue
             out.append(self._name(z, min(cands)[1], now))

@@ -1,0 +1,271 @@
+"""The seeded fleet simulator (``dirac.sim.fleet``) and ``dirac sim``.
+
+* A run is a pure function of its scenario: the same scenario gives the
+  same digest, another seed or one job moved gives another;
+  ``share=False`` (every robot decodes and plans for itself) gives the
+  digest of the shortcuts.
+* The protocol's traffic per robot per tick does not grow with the fleet.
+* Faults given as a SPEC happen and are logged; a bad SPEC is refused.
+* ``dirac sim`` prints the issue's figures as JSON, and refuses a job file
+  with a job on an obstacle, naming the job.
+
+Every run is checked against the invariants of DESIGN §4: no collision, no
+job lost or duplicated, one snapshot digest per zone round, never two
+super-leaders in a term, and every job done.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from dirac.cli import main
+from dirac.controller import JobSpec
+from dirac.jobs_stream import random_jobs
+from dirac.sim.faults import FaultSpecError, parse_faults
+from dirac.sim.fleet import FleetSim, Scenario, random_starts
+from dirac.world.maps import load_paper_map
+from dirac.world.zones import ZoneLayout
+
+GRID = load_paper_map()
+LAYOUT = ZoneLayout(GRID.height, GRID.width, 3, 3, 1)
+
+CLI_KEYS = {
+    "jobs_published", "jobs_done", "jobs_lost", "jobs_duplicated", "collisions", "ticks", "makespan",
+    "mean_job_latency", "p95_job_latency", "leader_changes", "super_leader_changes",
+    "messages_per_robot_per_tick", "bytes_per_robot_per_tick", "wall_s", "ticks_per_s", "digest",
+}
+
+
+def scenario(n: int = 5, jobs: int = 5, seed: int = 0, **kw) -> Scenario:
+    """As ``dirac sim --agents n --jobs jobs --seed seed`` builds it."""
+    rng = np.random.default_rng(seed)
+    starts = random_starts(GRID, n, rng)
+    return Scenario(GRID, LAYOUT, starts, random_jobs(GRID, LAYOUT, jobs, rng), seed=seed,
+                    **{"max_ticks": 400, **kw})
+
+
+def run(sc: Scenario) -> SimResult:
+    return FleetSim(sc).run()
+
+
+def check(res: SimResult, jobs: int, finished: bool = True) -> dict:
+    """The §4 invariants, and (``finished``) every job done exactly once."""
+    s = res.summary
+    info = f"summary={s} faults={res.fault_log}"
+    assert s["collisions"] == 0, info
+    assert s["jobs_lost"] == 0, info
+    assert s["jobs_duplicated"] == 0, info
+    assert s["digest_splits"] == 0, info
+    assert s["two_supers_in_a_term"] == 0, info
+    assert res.violations == {}, info
+    if finished:
+        assert s["finished"] is True, info
+        assert s["jobs_published"] == s["jobs_done"] == jobs, info
+        assert s["jobs_open"] == 0, info
+    return s
+
+
+# ------------------------------------------------------------ determinism
+def test_same_scenario_twice_gives_the_same_run() -> None:
+    sc = scenario(5, 5, seed=3)
+    a, b = run(sc), run(dataclasses.replace(sc))
+    sa, sb = check(a, 5), check(b, 5)
+    assert len(sa["digest"]) == 64
+    assert sa["digest"] == sb["digest"]
+    volatile = {"wall_s", "ticks_per_s"}
+    assert {k: v for k, v in sa.items() if k not in volatile} == {k: v for k, v in sb.items() if k not in volatile}
+
+
+def test_same_faulty_scenario_twice_gives_the_same_run() -> None:
+    sc = scenario(5, 5, seed=4, faults=parse_faults("loss=0.1,dup=0.02,reorder=0.05"))
+    a, b = run(sc), run(dataclasses.replace(sc))
+    check(a, 5)
+    assert a.summary["digest"] == b.summary["digest"]
+    assert a.summary["messages_per_robot_per_tick"] == b.summary["messages_per_robot_per_tick"]
+
+
+def test_another_seed_gives_another_digest() -> None:
+    a = check(run(scenario(5, 5, seed=3)), 5)
+    b = check(run(scenario(5, 5, seed=4)), 5)  # other starts, other jobs
+    assert a["digest"] != b["digest"]
+
+
+def test_the_seed_draws_the_network_faults() -> None:
+    """Same starts and jobs, a lossy network: the seed decides which
+    messages are lost, hence the run."""
+    sc = scenario(5, 5, seed=3, faults=parse_faults("loss=0.05"))
+    runs = [check(run(dataclasses.replace(sc, seed=s)), 5) for s in (3, 4)]
+    assert runs[0]["digest"] != runs[1]["digest"]
+
+
+def test_without_faults_network_delays_do_not_change_the_run() -> None:
+    """The rounds run on the logical clock: with no fault, the seeded 1-3 ms
+    delivery delays change nothing the digest sees."""
+    sc = scenario(5, 5, seed=3)
+    runs = [check(run(dataclasses.replace(sc, seed=s)), 5) for s in (3, 4)]
+    assert runs[0]["digest"] == runs[1]["digest"]
+    assert runs[0]["ticks"] == runs[1]["ticks"]
+
+
+def test_moving_one_job_changes_the_digest() -> None:
+    sc = scenario(5, 5, seed=3)
+    a = check(run(sc), 5)
+    job = sc.jobs[2]
+    taken = {j.cell for j in sc.jobs} | set(sc.starts)
+    # the nearest free cell to the job's that nothing else uses
+    cell = next(c for c in GRID.neighbors(job.cell) if c not in taken)
+    jobs = [dataclasses.replace(j, cell=cell) if j.job_id == job.job_id else j for j in sc.jobs]
+    b = check(run(dataclasses.replace(sc, jobs=jobs)), 5)
+    assert a["digest"] != b["digest"]
+
+
+@pytest.mark.parametrize("spec", ["none", "loss=0.1,dup=0.02"])
+def test_no_shortcuts_gives_the_digest_of_the_shortcuts(spec: str) -> None:
+    sc = scenario(6, 6, seed=11, faults=parse_faults(spec))
+    a = run(sc)
+    b = run(dataclasses.replace(sc, share=False))
+    sa, sb = check(a, 6), check(b, 6)
+    assert sa["shortcuts"] != sb["shortcuts"] and sb["shortcuts"] == "none"
+    assert sa["digest"] == sb["digest"]
+    assert sa["ticks"] == sb["ticks"]
+    assert sa["messages_per_robot_per_tick"] == sb["messages_per_robot_per_tick"]
+
+
+# ------------------------------------------------------------ traffic
+def test_messages_per_robot_per_tick_do_not_grow_with_the_fleet() -> None:
+    """Each robot talks to its zones only: three times the fleet on the same
+    map is not three times (nor twice) each robot's traffic per tick."""
+    per = {}
+    for n in (8, 24):
+        s = check(run(scenario(n, n, seed=5)), n)
+        per[n] = s["messages_per_robot_per_tick"]
+        assert s["ticks"] > 10
+    lo, hi = min(per.values()), max(per.values())
+    assert hi < 2 * lo, per
+    assert hi < 30, per  # a fixed ceiling: a robot sends and hears a few dozen messages per tick at most
+    assert lo > 1, per  # they are counted at all
+
+
+# ------------------------------------------------------------ faults
+def test_faults_from_a_spec_are_logged() -> None:
+    spec = "crash=robot1@15,restart=robot1@30,partition=robot0+robot2@40-55,lossburst=0.5@60-70"
+    sc = scenario(5, 10, seed=6, faults=parse_faults(spec))
+    res = run(sc)
+    check(res, 10)
+    log = "\n".join(res.fault_log)
+    assert "crash robot 1 (crash)" in log
+    assert "restart robot 1" in log
+    assert "partition [0, 2]" in log
+    assert "partition healed" in log
+    assert "loss 0.5" in log and "lossburst healed" in log
+    # in SPEC order of ticks: the crash before its restart, the partition before its heal
+    order = [next(i for i, line in enumerate(res.fault_log) if what in line)
+             for what in ("crash robot 1", "restart robot 1", "partition [0, 2]", "partition healed", "loss 0.5")]
+    assert order == sorted(order), res.fault_log
+    assert res.summary["faults"] == str(parse_faults(spec))
+
+
+def test_no_faults_no_log() -> None:
+    res = run(scenario(4, 4, seed=1))
+    check(res, 4)
+    assert res.fault_log == []
+    assert res.summary["faults"] == "none"
+
+
+@pytest.mark.parametrize("spec", [
+    "crash=robotX@10", "crash-leader=zone@5", "partition=zone4@50-40", "loss=1.5", "lossburst=0.3@10",
+    "explode@10", "crash=robot1@10,,restart@20", "restart@-1",
+])
+def test_a_bad_spec_is_refused(spec: str) -> None:
+    with pytest.raises(FaultSpecError):
+        parse_faults(spec)
+
+
+def test_a_bad_spec_on_the_command_line_exits_2(capsys) -> None:
+    assert main(["sim", "--agents", "3", "--jobs", "3", "--faults", "crash=robotX@10", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "crash=robotX@10" in err and "robot<N>" in err
+
+
+# ------------------------------------------------------------ the command line
+SIM_ARGS = ["sim", "--agents", "4", "--jobs", "4", "--seed", "2", "--max-ticks", "300"]
+
+
+def test_dirac_sim_prints_the_issue_figures(capsys) -> None:
+    assert main([*SIM_ARGS, "--faults", "loss=0.05", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert CLI_KEYS <= out.keys(), CLI_KEYS - out.keys()
+    assert out["jobs_published"] == out["jobs_done"] == 4
+    assert out["finished"] is True
+    for k in ("jobs_lost", "jobs_duplicated", "collisions", "digest_splits", "two_supers_in_a_term"):
+        assert out[k] == 0, (k, out)
+    assert 0 < out["makespan"] <= out["ticks"] <= 300
+    # latencies in ticks: a job published before tick 0 counts from tick -1
+    assert 0 <= out["mean_job_latency"] <= out["p95_job_latency"] <= out["ticks"] + 1
+    assert out["messages_per_robot_per_tick"] > 0 and out["bytes_per_robot_per_tick"] > out["messages_per_robot_per_tick"]
+    assert out["wall_s"] > 0 and out["ticks_per_s"] > 0
+    assert len(out["digest"]) == 64 and int(out["digest"], 16) >= 0
+
+
+def test_dirac_sim_replays_what_the_simulator_runs(capsys) -> None:
+    """A command line printed for a failing seed replays that very run."""
+    from dirac.cli import build_parser
+    from dirac.cli.sim import scenario as cli_scenario
+
+    spec = "loss=0.1,crash-leader@25,restart@45"
+    argv = [*SIM_ARGS, "--faults", spec]
+    direct = run(cli_scenario(build_parser().parse_args(argv), 2))
+    check(direct, 4)
+    assert main([*argv, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["leader_changes"] == direct.summary["leader_changes"] >= 1
+    assert out["digest"] == direct.summary["digest"]
+    assert out["faults"] == spec
+
+
+def test_dirac_sim_table_ends_with_the_digest(capsys) -> None:
+    assert main([*SIM_ARGS, "--faults", "crash=robot0@20,restart=robot0@30"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("dirac sim: 4 robots, 4 jobs, seed 2")
+    assert any(line.strip().startswith("fault: ") and "crash robot 0" in line for line in lines)
+    digest = [line for line in lines if line.startswith("digest ")]
+    assert len(digest) == 1 and len(digest[0].split()[1]) == 64
+
+
+def test_a_job_on_an_obstacle_is_refused_by_name(tmp_path, capsys) -> None:
+    row, col = 1, 13  # '@' on the paper map
+    assert not GRID.is_free(GRID.cell(row, col))
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("# x y priority\n0 0 1\n%d %d 0\n" % (col, row))
+    assert main(["sim", "--agents", "3", "--jobs-file", str(jobs), "--json"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert f"{jobs}:3:" in cap.err  # the file and its line
+    assert "job 1" in cap.err and "obstacle" in cap.err
+    assert f"x={col}, y={row}" in cap.err
+
+
+def test_a_job_file_runs(tmp_path, capsys) -> None:
+    jobs = tmp_path / "jobs.txt"
+    jobs.write_text("0 0 1\n29 29 0\n15 9 2 500\n")
+    assert main(["sim", "--agents", "4", "--jobs-file", str(jobs), "--max-ticks", "400", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["jobs_published"] == out["jobs_done"] == 3 and out["finished"] is True
+    assert out["collisions"] == out["jobs_lost"] == out["jobs_duplicated"] == 0
+
+
+def test_hand_placed_jobs_each_assigned_once() -> None:
+    """Jobs in zones without a robot (5 and 6) are done too, and with no
+    fault each job goes to one robot only."""
+    starts = [GRID.cell(0, 0), GRID.cell(0, 29), GRID.cell(29, 29)]
+    jobs = [JobSpec(0, GRID.cell(9, 9)), JobSpec(1, GRID.cell(10, 20), priority=2), JobSpec(2, GRID.cell(24, 5))]
+    assert [LAYOUT.owner(j.cell) for j in jobs] == [0, 5, 6]
+    sim = FleetSim(Scenario(GRID, LAYOUT, starts, jobs, seed=1, max_ticks=400))
+    res = sim.run()
+    check(res, 3)
+    for j, r in sim.controller.records().items():
+        assert r.done is not None and {a.robot for a in r.assignments} == {r.done.robot}, (j, r)

@@ -1,0 +1,198 @@
+"""A seed sweep of the fleet simulator under random fault schedules.
+
+Each seed is the run ``dirac sim --sweep`` makes for it: 3 robots and 3
+random jobs on the paper map (3x3 zones, overlap 1), and the fault plan
+``random_faults(default_rng([seed, 1]), 3, 9, 150)`` -- a base loss up to
+0.3, sometimes duplication and reordering, and up to three crashes (each
+restarted), partitions or loss bursts, all healed before tick 105. Every
+run must keep the invariants (no collision, no job lost or duplicated, one
+digest per zone round, never two super-leaders in a term) and finish: every
+job done within 150 ticks.
+
+A failure prints the seed, its SPEC and the command line that replays it::
+
+    dirac sim --agents 3 --jobs 3 --max-ticks 150 --seed S --faults 'SPEC'
+
+One thing differs from that command line: a run whose fleet has not
+advanced a tick for ``QUIET_MS`` of simulated time, with no fault pending or
+open, is stopped there (it would only idle on to the simulator's time limit)
+and counts as not finished ("stalled").
+
+Seeds that fail on the current protocol are listed in ``KNOWN`` with what
+fails; each is an xfail(strict=True) case, so a fix shows up as an XPASS to
+take off the list. ``python tests/test_fleet_sweep.py`` prints the list for
+the code as it is.
+
+The seeds run on ``DIRAC_SWEEP_WORKERS`` processes (default: 2, or 1 on a
+one-core machine), in chunks of 25, so progress shows and a failure names
+its chunk's seeds.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from dirac.cli import build_parser
+from dirac.cli.sim import scenario as cli_scenario
+from dirac.sim.faults import FaultPlan, parse_faults, random_faults
+from dirac.sim.fleet import FleetSim
+
+AGENTS, JOBS, MAX_TICKS, ZONES = 3, 3, 150, 9
+SEEDS, CHUNK = 500, 25
+QUIET_MS = 10_000.0
+WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
+
+# seed -> what fails (on the protocol as of the commit that wrote this list)
+KNOWN: dict[int, str] = {}
+
+
+def plan(seed: int) -> FaultPlan:
+    return random_faults(np.random.default_rng([seed, 1]), AGENTS, ZONES, MAX_TICKS)
+
+
+def argv(seed: int) -> list[str]:
+    return ["sim", "--agents", str(AGENTS), "--jobs", str(JOBS), "--max-ticks", str(MAX_TICKS),
+            "--seed", str(seed)]
+
+
+def replay(seed: int) -> str:
+    return f"dirac {' '.join(argv(seed)[1:])} --faults '{plan(seed)}'"
+
+
+@dataclass(frozen=True)
+class Outcome:
+    seed: int
+    spec: str
+    violations: dict
+    finished: bool
+    ticks: int
+    jobs_done: int
+    stalled_at: int | None  # the fleet's tick when the run was stopped as stalled
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations and self.finished
+
+    def what(self) -> str:
+        parts = [f"{k}={v}" for k, v in sorted(self.violations.items())]
+        if not self.finished:
+            if self.stalled_at is not None:
+                parts.append(f"stalled at tick {self.stalled_at} ({self.jobs_done}/{JOBS} jobs done)")
+            else:
+                parts.append(f"unfinished: {self.jobs_done}/{JOBS} jobs done in {self.ticks} ticks")
+        return ", ".join(parts) or "ok"
+
+    def report(self) -> str:
+        return f"seed {self.seed}: {self.what()}\n    replay: {replay(self.seed)}"
+
+
+def run_seed(seed: int) -> Outcome:
+    p = plan(seed)
+    sim = FleetSim(cli_scenario(build_parser().parse_args(argv(seed)), seed, p))
+    stalled: list[int] = []
+    _watch(sim, stalled)
+    res = sim.run()
+    s = res.summary
+    return Outcome(seed, str(p), dict(res.violations), bool(s["finished"]), int(s["ticks"]), int(s["jobs_done"]),
+                   stalled[0] if stalled else None)
+
+
+def _watch(sim: FleetSim, stalled: list[int]) -> None:
+    """Stop the run once no tick has come for QUIET_MS of simulated time
+    since the last tick and the last fault. Only the end of the run changes,
+    never its course: the simulator asks for its next event time, and gets
+    "none" instead of one that lies beyond the quiet spell."""
+    next_time = getattr(sim, "_next_time", None)
+    if next_time is None or not all(hasattr(sim, a) for a in ("pending_faults", "open_windows", "tick_times")):
+        return  # the simulator changed shape: run to its own limits
+    calm_since = [0.0]
+
+    def watched() -> float | None:
+        t = next_time()
+        if t is None:
+            return None
+        if sim.pending_faults or sim.open_windows:
+            calm_since[0] = t
+        last = max(sim.tick_times[-1] if sim.tick_times else 0.0, calm_since[0])
+        if t - last > QUIET_MS:
+            stalled.append(sim.max_tick)
+            return None
+        return t
+
+    sim._next_time = watched
+
+
+_RESULTS: dict[int, Outcome] = {}
+
+
+@pytest.fixture(scope="module")
+def pool():
+    if WORKERS == 1:
+        yield None
+        return
+    with multiprocessing.get_context("fork").Pool(WORKERS) as p:
+        yield p
+
+
+def outcomes(seeds: list[int], pool=None) -> list[Outcome]:
+    todo = [s for s in seeds if s not in _RESULTS]
+    for o in (pool.imap(run_seed, todo) if pool is not None and len(todo) > 1 else map(run_seed, todo)):
+        _RESULTS[o.seed] = o
+    return [_RESULTS[s] for s in seeds]
+
+
+CHUNKS = [list(range(i, min(i + CHUNK, SEEDS))) for i in range(0, SEEDS, CHUNK)]
+
+
+def test_every_plan_replays_from_its_spec() -> None:
+    """The printed SPEC is the plan: parsing it back gives the same plan."""
+    for seed in range(SEEDS):
+        p = plan(seed)
+        assert parse_faults(str(p)) == p, seed
+
+
+def test_the_sweep_exercises_faults() -> None:
+    plans = [plan(seed) for seed in range(SEEDS)]
+    kinds = {e.kind for p in plans for e in p.events}
+    assert kinds >= {"crash", "crash-leader", "crash-super", "restart", "partition", "lossburst"}, kinds
+    assert sum(bool(p.events) for p in plans) >= SEEDS // 2
+    assert sum(p.link.loss > 0.1 for p in plans) >= SEEDS // 3
+
+
+@pytest.mark.parametrize("seeds", CHUNKS, ids=[f"seeds{c[0]}-{c[-1]}" for c in CHUNKS])
+def test_sweep(seeds: list[int], pool) -> None:
+    bad = [o for o in outcomes(seeds, pool) if not o.ok and o.seed not in KNOWN]
+    for o in bad:
+        print(o.report())
+    assert not bad, "\n" + "\n".join(o.report() for o in bad)
+
+
+@pytest.mark.parametrize("seed", [
+    pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=f"{KNOWN[s]}; replay: {replay(s)}"))
+    for s in sorted(KNOWN)
+])
+def test_known_failure(seed: int) -> None:
+    (o,) = outcomes([seed])
+    assert o.ok, o.report()
+
+
+def main() -> None:
+    """Print KNOWN for the code as it is (all seeds, on WORKERS processes)."""
+    with multiprocessing.get_context("fork").Pool(WORKERS) as p:
+        res = outcomes(list(range(SEEDS)), p)
+    bad = [o for o in res if not o.ok]
+    print(f"# {len(bad)} of {SEEDS} seeds fail", file=sys.stderr)
+    print("KNOWN: dict[int, str] = {")
+    for o in bad:
+        print(f"    {o.seed}: {o.what()!r},")
+    print("}")
+
+
+if __name__ == "__main__":
+    main()
