@@ -14,7 +14,7 @@ congestion and instant coordination assumed (``batch_bound``): the optimal
 assignment of the jobs to (robot, round) slots, with
 ``scipy.optimize.linear_sum_assignment``.
 
-    .venv/bin/python bench/fleet_bench.py            # seeds 0-1, ~3.5 min (--seeds 0-2: ~5 min)
+    .venv/bin/python bench/fleet_bench.py            # seeds 0-2, ~4 min
     .venv/bin/python bench/fleet_bench.py --quick    # seed 0 only
     .venv/bin/python bench/fleet_bench.py --robots 10,30 --jobs 50 --seeds 0-4
 
@@ -61,11 +61,7 @@ from dirac.world.zones import ZoneLayout
 
 ROBOTS = (5, 10, 20, 30)
 JOBS = (10, 30, 50)
-# Seeds 0-1, not 0-2: with 3 seeds the bench takes ~1.5 x 195 s ~ 5 min on this shared 2-core
-# machine, over its ~5 min budget (--seeds 0-2 runs all three).
-SEEDS = "0-1"
-SEEDS_NOTE = ("2 seeds (0-1) rather than 3: three would take ~1.5x this run's wall time, over the bench's "
-              "~5 min budget on this shared 2-core machine; `--seeds 0-2` runs all three")
+SEEDS = "0-2"
 QUICK_SEEDS = "0"
 ZONES = (3, 3)
 OVERLAP = 1
@@ -415,8 +411,6 @@ def report(meta: dict[str, Any], seeds: Sequence[int], max_ticks: int, quick: bo
     if bad:
         notes.append("FAILED runs: " + "; ".join(
             f"N={r.robots} J={r.jobs} seed {r.seed} balance {r.balance}: {r.error or r.violations}" for r in bad))
-    if format_ranges(seeds) == SEEDS and not quick:
-        notes.append(SEEDS_NOTE + ".")
     lines += [f"- {n}" for n in notes or ["none"]]
     return "\n".join(lines) + "\n"
 
