@@ -142,6 +142,7 @@ class Record:
     ticks_per_s: float | None = None  # ticks / steady_s
     us_per_robot_tick: float | None = None  # steady_s / (ticks * N)
     us_per_robot_tick_whole: float | None = None  # wall_s / (ticks * N), start-up included
+    us_per_robot_tick_late: float | None = None  # over the second half of the ticks only
     sim_ms_per_tick: float | None = None
     msgs_per_robot_tick: float | None = None  # after the first move
     bytes_per_robot_tick: float | None = None
@@ -216,6 +217,10 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
             rec.steady_s = t2 - w0
             rec.ticks_per_s = rec.ticks / rec.steady_s
             rec.us_per_robot_tick = rec.steady_s / (rec.ticks * n) * 1e6
+            st = sim.stamps
+            if len(st) >= 3:
+                h = len(st) // 2
+                rec.us_per_robot_tick_late = (st[-1] - st[h]) / ((len(st) - 1 - h) * n) * 1e6
             stats = sim.net.stats
             rec.msgs_per_robot_tick = (stats.messages - m0) / (rec.ticks * n)
             rec.bytes_per_robot_tick = (stats.bytes - b0) / (rec.ticks * n)
@@ -268,7 +273,7 @@ def timing_table(records: Sequence[Record]) -> str:
     base = next((r for r in records if r.robots == 100 and r.us_per_robot_tick), None)
     headers = ["robots", "zones", "robots/zone (max)", "jobs", "ticks", "setup s", "start-up s",
                "start-up sim ms", "wall s", "ticks/s", "target", "us/robot-tick", "x 100 row", "target",
-               "us/robot-tick whole run", "sim ms/tick", "peak RSS MB"]
+               "us/robot-tick 2nd half", "x 100 row", "us/robot-tick whole run", "sim ms/tick", "peak RSS MB"]
     body = []
     for r in records:
         big = r.robots >= 10000
@@ -279,6 +284,8 @@ def timing_table(records: Sequence[Record]) -> str:
                      fmt(r.us_per_robot_tick, 0),
                      fmt(ratio(r.us_per_robot_tick, base.us_per_robot_tick if base else None), 2),
                      f"<= {TARGET_GROWTH:g}" if big else None,
+                     fmt(r.us_per_robot_tick_late, 0),
+                     fmt(ratio(r.us_per_robot_tick_late, base.us_per_robot_tick_late if base else None), 2),
                      fmt(r.us_per_robot_tick_whole, 0), fmt(r.sim_ms_per_tick, 1), fmt(r.peak_rss_mb, 0)])
     return markdown_table(headers, body)
 
@@ -318,6 +325,11 @@ def target_lines(records: Sequence[Record]) -> list[str]:
         out.append(f"per-robot cost growth 100 -> 10,000 robots <= {TARGET_GROWTH:g}x: "
                    f"{base.us_per_robot_tick:.0f} -> {big.us_per_robot_tick:.0f} us/robot-tick = {g:.2f}x "
                    f"({'met' if g <= TARGET_GROWTH else 'NOT met'})")
+    if base and big and base.us_per_robot_tick_late and big.us_per_robot_tick_late:
+        g = big.us_per_robot_tick_late / base.us_per_robot_tick_late
+        out.append(f"the same over the second half of the ticks: {base.us_per_robot_tick_late:.0f} -> "
+                   f"{big.us_per_robot_tick_late:.0f} us/robot-tick = {g:.2f}x "
+                   f"({'met' if g <= TARGET_GROWTH else 'NOT met'})")
     if base and base.msgs_per_robot_tick:
         vals = [(r.robots, r.msgs_per_robot_tick) for r in records if r.msgs_per_robot_tick]
         spread = max(v for _, v in vals) / min(v for _, v in vals)
@@ -351,7 +363,9 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         ("Times are wall clock on a shared 2-core machine, measured around `FleetSim()` (setup: spawning the "
         "nodes) and `run()`, with a stamp when each tick is first reached: start-up = run() until the first "
         "move (tick 0; the elections), ticks/s and us/robot-tick = over the ticks after the first move "
-        "(timed, not from sim_ms); `whole run` = the result's wall_s / (ticks x N), start-up included. "
+        "(timed, not from sim_ms); `2nd half` = over the second half of those ticks only (the first ticks "
+        "after the first move carry one-off work, such as the guidance distance field of every robot's first "
+        "goal, one full-map BFS each); `whole run` = the result's wall_s / (ticks x N), start-up included. "
         "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
         "(start-up included). Targets: >= 1 tick/s at 10,000 robots, per-robot cost growth <= 1.5x from 100 to "
         "10,000 robots, messages per robot per tick constant."),
@@ -381,6 +395,7 @@ def plot(path: Path, records: Sequence[Record]) -> None:
     panels = [
         BarPanel("wall time per robot per tick, after the first move (target: <= 1.5x the 100-robot row)",
                  "microseconds", groups, {"us / robot-tick": [r.us_per_robot_tick for r in ok],
+                                          "second half of the ticks": [r.us_per_robot_tick_late for r in ok],
                                           "whole run (start-up included)": [r.us_per_robot_tick_whole for r in ok]},
                  [base * TARGET_GROWTH if base else None for _ in ok], "1.5x the 100-robot row"),
         BarPanel("ticks per second after the first move (target: >= 1 at 10,000 robots)", "ticks / s", groups,
