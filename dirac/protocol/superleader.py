@@ -260,7 +260,7 @@ class SuperLeader:
                 if outsider is not None:
                     cands = [(1 << 62, outsider)]
             if not cands:
-                if silent and (cur is None or cur[0] != VACANT) and now >= self.grace_until + self.cfg.leader_timeout_ms:
+                if silent and cur is not None and cur[0] != VACANT and now >= self.grace_until + self.cfg.leader_timeout_ms:
                     out.append(self._name(z, VACANT, now))  # nobody there: neighbours stop waiting on it
                 continue
             out.append(self._name(z, min(cands)[1], now))

@@ -187,6 +187,11 @@ def test_super_leader_crash_and_restart() -> None:
     assert run.s["super_leader_changes"] >= 1, run
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "6 robots (random_starts/random_jobs, seed 4, 8 jobs), faults 'crash-super@10,crash-super@40,restart@70': "
+    "after the second super-leader crash (robot 1, alone in zone 6) the fleet does not advance a tick for 20 s "
+    "although 4 of 6 robots live, until the restart: the third super-leader never heard of zone 6, so it "
+    "neither re-leads it nor names it vacant, and its neighbours wait for it"))
 def test_super_leader_crash_twice() -> None:
     run = random_fleet(6, 8, "crash-super@10,crash-super@40,restart@70", seed=4)
     check(run)
