@@ -102,13 +102,13 @@ def test_the_seed_draws_the_network_faults() -> None:
     assert runs[0]["digest"] != runs[1]["digest"]
 
 
-def test_without_faults_network_delays_do_not_change_the_run() -> None:
-    """The rounds run on the logical clock: with no fault, the seeded 1-3 ms
-    delivery delays change nothing the digest sees."""
+def test_without_faults_every_seed_finishes() -> None:
+    """The seed also draws the 1-3 ms delivery delays, and leadership
+    hysteresis runs on time, so who leads when may change with it; the
+    invariants and the finish may not."""
     sc = scenario(5, 5, seed=3)
-    runs = [check(run(dataclasses.replace(sc, seed=s)), 5) for s in (3, 4)]
-    assert runs[0]["digest"] == runs[1]["digest"]
-    assert runs[0]["ticks"] == runs[1]["ticks"]
+    for s in (4, 5):
+        check(run(dataclasses.replace(sc, seed=s)), 5)
 
 
 def test_moving_one_job_changes_the_digest() -> None:
