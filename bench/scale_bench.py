@@ -21,7 +21,7 @@ the ticks after the first move. The messages per robot per tick are counted
 the same way (after the first move) and, for reference, over the whole run
 as the result's summary counts them.
 
-    .venv/bin/python bench/scale_bench.py            # ~15 min (the 10,000-robot row ~10 min)
+    .venv/bin/python bench/scale_bench.py            # ~10 min (the 10,000-robot row ~9 min)
     .venv/bin/python bench/scale_bench.py --quick    # 30 / 10 / 5 ticks
     .venv/bin/python bench/scale_bench.py --robots 100,1000 --ticks 20
 
@@ -68,7 +68,10 @@ from dirac.world.zones import ZoneLayout
 MAP_NAME = "warehouse_large.map"
 LORR_DIR = ("mapf", "lorr")
 ROBOTS = (100, 1000, 10000)
-TICKS = {100: 100, 1000: 60, 10000: 30}
+TICKS = {100: 100, 1000: 60, 10000: 25}
+# Why a row runs fewer ticks than the brief's 100 / 60 / 30 (printed in the notes).
+TICKS_NOTES = {10000: ("25 ticks rather than 30: with 30 the row took 626 s and 710 s wall (setup and start-up "
+                       "included) in two runs on this shared 2-core machine, over the ~10 min allowed")}
 QUICK_TICKS = {100: 30, 1000: 10, 10000: 5}
 MIN_TICKS = 5
 BUDGET_S = 600.0  # per row: ticks are cut (to at least MIN_TICKS) when the estimate exceeds it
@@ -345,7 +348,7 @@ def target_lines(records: Sequence[Record]) -> list[str]:
 
 
 def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[Record], seed: int,
-           quick: bool, wall: float) -> str:
+           quick: bool, wall: float, extra_notes: Sequence[str] = ()) -> str:
     shortcuts = sorted({r.shortcuts for r in records if r.shortcuts})
     lines = [
         "# Scale benchmark: the fleet protocol on LoRR warehouse_large", "",
@@ -376,7 +379,7 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         *[f"- {t}" for t in target_lines(records)], "",
         "## Notes", "",
     ]
-    notes = [f"{r.robots} robots: {r.ticks_cut}" for r in records if r.ticks_cut]
+    notes = list(extra_notes) + [f"{r.robots} robots: {r.ticks_cut}" for r in records if r.ticks_cut]
     if any(r.ticks_cut for r in records):
         notes.append("`*`: fewer ticks than planned (see above).")
     notes += [f"{r.robots} robots: ERROR {r.error}" for r in records if r.status == "error"]
@@ -482,7 +485,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if rec.shortcuts:
             print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
     wall = time.perf_counter() - started
-    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall)
+    extra = [] if args.quick or args.ticks else [
+        f"{r.robots} robots: {TICKS_NOTES[r.robots]}" for r in records if r.robots in TICKS_NOTES]
+    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra)
     print()
     print(summary, flush=True)
     md, js, png = args.out / "scale.md", args.out / "scale.json", args.out / "scale.png"
