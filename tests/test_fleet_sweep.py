@@ -49,11 +49,9 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (237 of 500 seeds): digest_splits (two digests for one zone round: after a
-# restart, a lone zone's leader re-runs old rounds; stale super-leaders);
-# "stalled" (no tick comes again: leaders waiting for a vacant neighbour's
-# round); jobs_lost; "unfinished" (given 1000 ticks, 50 of those 53 finish:
-# slow, not stuck, some after 800 ticks; seeds 79, 385 and 391 stall later).
+# (225 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# Most runs that are only "unfinished" (no violation, no stall) are slow,
+# not stuck: given 1000 ticks, 64 of those 68 finish, a few only after 800.
 KNOWN: dict[int, str] = {
     3: 'jobs_lost=1, unfinished: 2/3 jobs done in 150 ticks',
     4: 'unfinished: 2/3 jobs done in 150 ticks',
@@ -293,7 +291,7 @@ def argv(seed: int) -> list[str]:
 
 
 def replay(seed: int) -> str:
-    return f"dirac {' '.join(argv(seed)[1:])} --faults '{plan(seed)}'"
+    return f"dirac {' '.join(argv(seed))} --faults '{plan(seed)}'"
 
 
 @dataclass(frozen=True)
