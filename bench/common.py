@@ -422,3 +422,16 @@ def pick(names: str | None, items: Sequence[Any], name_of: Any, what: str) -> li
     if unknown:
         raise SystemExit(f"unknown {what} {unknown}; choose from {list(known)}")
     return [known[n] for n in wanted]
+
+
+def report_written(written: Sequence[Path], summary: str, records: Sequence[Any], details: Path,
+                   what: str = "run") -> int:
+    """Name the files written and the summary line; warn about every record
+    whose status is not "ok". The benchmark's exit status: 1 if any."""
+    for p in written:
+        print(f"wrote {p}")
+    print(summary, flush=True)
+    bad = [r for r in records if r.status != "ok"]
+    if bad:
+        warn(f"{len(bad)} {what}(s) unsafe or failed: see {details}")
+    return 1 if bad else 0

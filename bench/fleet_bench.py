@@ -46,6 +46,7 @@ from common import (
     markdown_table,
     mean,
     parse_ranges,
+    report_written,
     run_meta,
     warn,
     write_json,
@@ -544,13 +545,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         written.append(png)
     except Exception as exc:  # noqa: BLE001 - the tables are written anyway
         warn(f"plot failed: {exc!r}")
-    for p in written:
-        print(f"wrote {p}")
-    print(f"fleet benchmark: {len(records)} runs, {wall:.0f} s wall", flush=True)
-    bad = [r for r in records if r.status != "ok"]
-    if bad:
-        warn(f"{len(bad)} run(s) unsafe or failed: see {js}")
-    return 1 if bad else 0
+    return report_written(written, f"fleet benchmark: {len(records)} runs, {wall:.0f} s wall", records, js)
 
 
 if __name__ == "__main__":

@@ -52,6 +52,7 @@ from common import (
     fmt,
     fmt_time,
     markdown_table,
+    report_written,
     run_meta,
     warn,
     write_json,
@@ -508,13 +509,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             written.append(png)
     except Exception as exc:  # noqa: BLE001 - the tables are written anyway
         warn(f"plot failed: {exc!r}")
-    for p in written:
-        print(f"wrote {p}")
-    print(f"scale benchmark: {len(records)} rows, {wall:.0f} s wall", flush=True)
-    bad = [r for r in records if r.status != "ok"]
-    if bad:
-        warn(f"{len(bad)} row(s) unsafe or failed: see {js}")
-    return 1 if bad else 0
+    return report_written(written, f"scale benchmark: {len(records)} rows, {wall:.0f} s wall", records, js, "row")
 
 
 if __name__ == "__main__":

@@ -244,13 +244,16 @@ class _Interlock:
             elif verdict != _WAIT:
                 self._reject(r, t, verdict, culprit)
 
+    def _unclaim(self, rid: int, cell: int) -> None:
+        claims = self._claims.get(cell)
+        if claims is not None:
+            claims.discard(rid)
+            if not claims:
+                del self._claims[cell]
+
     def _start(self, r: _Robot, t: float) -> None:
         c = r.cmd
-        claims = self._claims.get(c.to)
-        if claims is not None:
-            claims.discard(r.rid)
-            if not claims:
-                del self._claims[c.to]
+        self._unclaim(r.rid, c.to)
         c.state = _MOVING
         c.due = t + self.step_ms
         if c.tick > self._left.get(c.frm, -1):
@@ -277,11 +280,7 @@ class _Interlock:
 
     def _fail(self, r: _Robot, t: float, reason: str) -> None:
         c = r.cmd
-        claims = self._claims.get(c.to)
-        if claims is not None:
-            claims.discard(r.rid)
-            if not claims:
-                del self._claims[c.to]
+        self._unclaim(r.rid, c.to)
         r.cmd = None
         r.last_outcome = _FAILED
         self._emit(r.rid, c.tick, r.cell, False, reason, t)

@@ -78,10 +78,10 @@ def run(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     bad = []
     progress = Progress(args.sweep, "sweep", enabled=not args.json)
-    zones = len(ZoneLayout(30, 30, *parse_zones(args.zones)))  # only its size matters here
+    rows, cols = parse_zones(args.zones)
     for i in range(args.sweep):
         seed = args.seed + i
-        plan = random_faults(np.random.default_rng([seed, 1]), args.agents, zones, args.max_ticks)
+        plan = random_faults(np.random.default_rng([seed, 1]), args.agents, rows * cols, args.max_ticks)
         res = FleetSim(scenario(args, seed, plan)).run()
         s = res.summary
         if res.violations or not s["finished"]:

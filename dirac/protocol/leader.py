@@ -60,6 +60,8 @@ class ZoneLeader:
         self.mandates: dict[int, m.migration_mandate_t] = {}
         self.mandates_done: set[int] = set()
         self.snapshot: m.zone_snapshot_t | None = latest
+        self._early: dict[int, m.agent_state_t] = {}  # states for the next round, come early
+        self.opened_at = now
         self.stopped = False
         self.unleased = False  # a decision waits for a lease
         self.next_summary = now
@@ -103,8 +105,9 @@ class ZoneLeader:
         for r, s in self.states.items():
             self.state.cells[r] = frozenset((s.cell,))
         for r in (self.expected | self.state.members) - set(self.states):  # unknown moves: cell and every neighbour
-            c = min(self.state.cells.get(r, frozenset()) or (None,), key=lambda x: -1 if x is None else x)
-            if c is not None:
+            cells = self.state.cells.get(r)
+            if cells:
+                c = min(cells)
                 self.state.cells[r] = frozenset((c, *self.grid.neighbors(c)))
         self.tick = top
         self.phase = WAIT
@@ -132,7 +135,7 @@ class ZoneLeader:
             now >= self.opened_at + self.cfg.join_wait_ms and self.expected <= set(self.states))
 
     def early_states(self) -> dict[int, m.agent_state_t]:
-        early, self._early = getattr(self, "_early", {}), {}
+        early, self._early = self._early, {}
         return {r: s for r, s in early.items() if s.tick == self.tick}
 
     def _tick_msg(self, members: set[int] | None = None) -> m.tick_t:
@@ -333,7 +336,6 @@ class ZoneLeader:
                 self.deadline = now
             return []
         if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
-            self._early = getattr(self, "_early", {})
             self._early[s.robot_id] = s
             return []
         if self.phase != COLLECT or s.tick != self.tick:
@@ -369,7 +371,7 @@ class ZoneLeader:
         t = min(self.resend_at, self.next_summary)
         if self.phase in (COLLECT, EXECUTE, RECOVER):
             t = min(t, self.deadline)
-        ready_at = getattr(self, "opened_at", 0.0) + self.cfg.join_wait_ms
+        ready_at = self.opened_at + self.cfg.join_wait_ms
         if self.phase == COLLECT and self.expected <= set(self.states) and not self.unleased:
             t = min(t, ready_at)  # (without a lease, on_lease wakes it)
         return t

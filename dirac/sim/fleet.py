@@ -40,6 +40,7 @@ from .network import SimNetwork
 from .results import SimResult
 
 CONTROLLER = JobController.NODE
+OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
 
 
@@ -96,7 +97,7 @@ class FleetSim:
         self.supers_by_term: dict[int, set[int]] = {}
         self.fault_log: list[str] = []
         self.pending_faults = sorted(sc.faults.events, key=lambda e: e.sort_key())
-        self.open_windows: list[tuple[FaultEvent, float]] = []
+        self.open_windows: list[FaultEvent] = []
         self.healed_at_tick = 0
         for ch in ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS"):
             self.net.subscribe(CONTROLLER, ch)
@@ -159,31 +160,32 @@ class FleetSim:
                 msg = decode(p.channel, p.data)
             except DecodeError:
                 msg = None
-        self._observe(src, p.channel, p.data)
+        self._observe(p, msg)
         for d in self.net.send(self.now, src, p.channel, p.data):
             self.seq += 1
             heapq.heappush(self.events, (d.time, self.seq, d.dst, d.channel, d.data, msg))
 
-    def _observe(self, src: int, channel: str, data: bytes) -> None:
-        """The simulator's own view of what was said: invariants and counts."""
-        zone, topic = parse_channel(channel)
+    def _observe(self, p: Publish, msg) -> None:
+        """The simulator's own view of what was said: invariants and counts
+        (``msg``: the payload already decoded, or None)."""
+        _, topic = parse_channel(p.channel)
+        if topic not in OBSERVED:
+            return
+        a = msg if msg is not None else decode(p.channel, p.data)
         if topic == "TICK_ACK":
-            a = decode(channel, data)
             s = self.digests.setdefault((a.zone, a.tick), set())
             s.add(bytes(a.digest))
             if len(s) == 2:
                 self.digest_splits += 1
         elif topic == "DIRAC_LEADER":
-            a = decode(channel, data)
             prev = self.leader_of.get(a.zone)
             if prev != a.leader_id:
                 if prev is not None:
                     self.leader_changes += 1
                 self.leader_of[a.zone] = a.leader_id
-        elif topic == "DIRAC_SUPER_HEARTBEAT":
-            h = decode(channel, data)
-            self.super_terms.add(h.term)
-            self.supers_by_term.setdefault(h.term, set()).add(h.robot_id)
+        else:  # DIRAC_SUPER_HEARTBEAT
+            self.super_terms.add(a.term)
+            self.supers_by_term.setdefault(a.term, set()).add(a.robot_id)
 
     # ----------------------------------------------------------- the loop
     def run(self) -> "SimResult":
@@ -273,9 +275,9 @@ class FleetSim:
     def _faults(self) -> None:
         while self.pending_faults and self._due(self.pending_faults[0].at):
             self._start_fault(self.pending_faults.pop(0))
-        for ev, _ in list(self.open_windows):
+        for ev in list(self.open_windows):
             if self._due(ev.until):
-                self.open_windows.remove((ev, 0.0))
+                self.open_windows.remove(ev)
                 self._end_fault(ev)
 
     def _start_fault(self, ev: FaultEvent) -> None:
@@ -302,11 +304,11 @@ class FleetSim:
             group = self._group(ev.target)
             self.net.partition([group])
             self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: partition {sorted(group)}")
-            self.open_windows.append((ev, 0.0))
+            self.open_windows.append(ev)
         elif kind == "lossburst":
             self.net.set_link(replace(self.sc.faults.link, loss=float(ev.value)))
             self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: loss {ev.value}")
-            self.open_windows.append((ev, 0.0))
+            self.open_windows.append(ev)
 
     def _end_fault(self, ev: FaultEvent) -> None:
         if ev.kind == "partition":
