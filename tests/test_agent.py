@@ -6,7 +6,7 @@ import numpy as np
 from dirac.protocol import snapshot as snap
 from dirac.protocol.agent import Agent
 from dirac.protocol.config import ProtocolConfig
-from dirac.protocol.io import Move, Publish
+from dirac.protocol.io import Move, Persist, Publish
 from dirac.protocol.jobs import path_cost
 from dirac.protocol.planner import ZonePlanner
 from dirac.protocol.wire import decode
@@ -119,3 +119,21 @@ def test_a_restarted_robot_asks_for_a_resync_and_resumes_its_job():
     r.snapshot = snapshot_of([], 12, assignments=[asg])
     a.on_resync(r, 1.0)
     assert a.committed == 12 and (a.job_id, a.goal) == (4, 20)
+
+
+def test_a_move_is_on_disk_before_it_is_acked_and_a_restart_resumes_from_it():
+    a = agent(cell=9)
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    asg = m.job_assignment_t()
+    asg.job_id, asg.robot_id, asg.zone, asg.cell, asg.priority = 11, 1, 0, 20, 2
+    sn = snapshot_of([st], 0, assignments=[asg])
+    (mv,) = [o for o in a.on_snapshot(sn, 1.0) if isinstance(o, Move)]
+    out = a.on_move_done(0, mv.cell, True, 2.0)
+    assert [type(o) for o in out] == [Persist, Publish]  # written, then the tick ack
+    disk = out[0].value
+    assert out[0].key == "agent" and disk.committed == 0 and disk.latest == (sn,)
+    back = Agent(1, mv.cell, GRID, LAYOUT, CFG, PLANNER, COST, {0: (0, T), 1: (8, T)}, incarnation=1, disk=disk)
+    assert (back.committed, back.job_id, back.goal) == (0, 11, 20)
+    (j,) = pub(back.start(3.0), "JOIN")
+    assert j.committed_tick == 0  # it will not run tick 0 again
+    assert a.on_move_done(0, mv.cell, True, 4.0) == []  # a repeated report: nothing written or sent

@@ -44,7 +44,7 @@ def ack(robot, tick, digest, cell):
 
 def started_leader():
     """A new leader with no history, through recovery, leased: round 0 open."""
-    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0)
+    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0, vacant={1})
     assert ldr.phase == RECOVER
     out = ldr.on_timer(0.0)
     assert msgs(out, "GLOBAL_TICK") and msgs(out, "DIRAC_ZONE_SUMMARY")
@@ -179,6 +179,17 @@ def test_waits_for_neighbours_before_the_next_round():
     d.zone, d.leader_id, d.term, d.tick = 1, 9, 3, 0
     ldr.handle("ROUND_DONE", d, 400.0)
     assert ldr.phase == COLLECT and ldr.tick == 1
+
+
+@pytest.mark.parametrize("vacant, opens", [({1}, True), (set(), False)])
+def test_a_neighbour_not_declared_vacant_is_waited_for(vacant, opens):
+    """Even one this node never heard of: it may be newly led and running."""
+    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0, vacant=vacant)
+    ldr.on_timer(0.0)
+    ldr.on_timer(2 * CFG.state_timeout_ms)
+    ldr.on_lease(lease(300), 300.0)
+    run_round(ldr, 310.0, [state(1, 9, 0)])
+    assert (ldr.phase, ldr.tick) == ((COLLECT, 1) if opens else (WAIT, 0))
 
 
 def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():

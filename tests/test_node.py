@@ -5,9 +5,10 @@ import dirac_msgs as m
 import numpy as np
 
 from dirac.protocol.config import ProtocolConfig
-from dirac.protocol.io import Subscribe, Unsubscribe
+from dirac.protocol.io import Persist, Publish, Subscribe, Unsubscribe
 from dirac.protocol.jobs import path_cost
 from dirac.protocol.node import Node
+from dirac.protocol.superleader import Vote
 from dirac.protocol.planner import ZonePlanner
 from dirac.world.distance import Distances
 from dirac.world.grid import Grid
@@ -18,8 +19,9 @@ LAYOUT = ZoneLayout(6, 8, 1, 2, 1)
 CFG = ProtocolConfig()
 
 
-def node(robot=1, cell=9):
-    return Node(robot, cell, GRID, LAYOUT, CFG, ZonePlanner(GRID, LAYOUT), path_cost(Distances(GRID)), 3)
+def node(robot=1, cell=9, stable=None):
+    return Node(robot, cell, GRID, LAYOUT, CFG, ZonePlanner(GRID, LAYOUT), path_cost(Distances(GRID)), 3,
+                stable=stable)
 
 
 def test_subscribes_to_its_zones_member_topics_only():
@@ -57,3 +59,18 @@ def test_takes_the_lead_when_named_and_leaves_it_for_a_newer_term():
     out = n.handle("DIRAC_LEADER", a.encode(), 3.0)
     assert n.leading == {} and n.leaders[0] == (2, 11)
     assert "DIRAC_Z0_DB_UPDATE" in {o.channel for o in out if isinstance(o, Unsubscribe)}
+
+
+def test_the_vote_is_persisted_before_it_is_sent():
+    n = node(robot=1)
+    n.start(0.0)
+    r = m.super_vote_request_t()
+    r.candidate_id, r.super_term = 0, 3
+    out = n.handle("DIRAC_SUPER_VOTE_REQUEST", r.encode(), 2000.0)
+    assert [type(o) for o in out] == [Persist, Publish] and out[0] == Persist("vote", Vote(3, 0, 0))
+    resent = n.handle("DIRAC_SUPER_VOTE_REQUEST", r.encode(), 2001.0)  # our vote lost: sent again
+    assert [type(o) for o in resent] == [Publish]  # nothing changed: nothing written
+    back = node(robot=1, stable={"vote": out[0].value})
+    back.start(2100.0)
+    r.candidate_id = 2
+    assert back.handle("DIRAC_SUPER_VOTE_REQUEST", r.encode(), 2100.0) == []

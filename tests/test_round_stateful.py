@@ -32,7 +32,8 @@ class ZoneRound(RuleBasedStateMachine):
         self.accepted: set[int] = set()
         self.committed_jobs: set[int] = set()  # in a snapshot whose round completed
         self.confirmed: dict[int, int] = {}
-        self.ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0)
+        self.ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0,
+                              vacant={1})  # the neighbour zone: rounds follow each other freely
         self.ldr.on_timer(0.0)
         self.feed(self.ldr.on_timer(2 * CFG.state_timeout_ms))
         self.now = 2 * CFG.state_timeout_ms

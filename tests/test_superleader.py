@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Publish
-from dirac.protocol.superleader import VACANT, SuperLeader, Voter
+from dirac.protocol.superleader import VACANT, SuperLeader, Vote, Voter
 from dirac.protocol.wire import decode
 from dirac.world.zones import ZoneLayout
 
@@ -52,6 +52,41 @@ def test_one_vote_per_term():
     assert len(msgs(v.on_request(r1, 900.0), "SUPER_VOTE")) == 1
     assert msgs(v.on_request(r2, 900.0), "SUPER_VOTE") == []  # same term, other candidate
     assert len(msgs(v.on_request(r1, 905.0), "SUPER_VOTE")) == 1  # ours again: a lost vote re-sent
+
+
+def test_a_restarted_voter_remembers_its_vote():
+    """Raft's votedFor on disk: without it a robot that crashed after voting
+    could vote for a second candidate in the same term."""
+    r1, r2 = m.super_vote_request_t(), m.super_vote_request_t()
+    r1.candidate_id, r1.super_term = 0, 1
+    r2.candidate_id, r2.super_term = 1, 1
+    v = Voter(2, 3, CFG, 0.0)
+    assert len(msgs(v.on_request(r1, 900.0), "SUPER_VOTE")) == 1
+    assert v.stable() == Vote(1, 0, 0)
+    again = Voter(2, 3, CFG, 1000.0, v.stable())
+    assert msgs(again.on_request(r2, 1000.0), "SUPER_VOTE") == []
+    assert len(msgs(again.on_request(r1, 1000.0), "SUPER_VOTE")) == 1  # the same vote may be re-sent
+    forgetful = Voter(2, 3, CFG, 1000.0)
+    assert len(msgs(forgetful.on_request(r2, 1000.0), "SUPER_VOTE")) == 1  # what the disk prevents
+
+
+def test_a_restarted_candidate_stands_in_a_new_term():
+    voters = [Voter(i, 3, CFG, 0.0) for i in range(3)]
+    term = elect(voters, 0, voters[0].deadline())
+    back = Voter(0, 3, CFG, 5000.0, voters[0].stable())
+    (req,) = msgs(back.on_timer(back.deadline()), "VOTE_REQUEST")
+    assert req.super_term == term + 1
+
+
+def test_a_heartbeat_of_a_newer_term_clears_the_old_vote():
+    v = Voter(2, 3, CFG, 0.0)
+    r = m.super_vote_request_t()
+    r.candidate_id, r.super_term = 0, 1
+    v.on_request(r, 900.0)
+    h = m.heartbeat_t()
+    h.robot_id, h.term = 1, 4
+    v.on_heartbeat(h, 950.0)
+    assert v.stable() == Vote(4, -1, 4)
 
 
 def test_a_voter_that_hears_a_live_super_leader_votes_for_nobody():
@@ -115,7 +150,8 @@ def test_names_the_reporter_closest_to_the_centroid_after_its_grace():
         sl.on_report(report(robot, 4, d, t), t)
     named = {a.zone: a for a in msgs(sl.on_timer(t), "DIRAC_LEADER")}
     assert named[4].leader_id == 4  # tie on distance: the lower id
-    assert named[4].leader_term == (1 << 24) + 1
+    assert named[4].leader_term >> 24 == 1  # term: the super-leader's, then a sequence
+    assert sorted(named) == list(range(9)) and all(named[z].leader_id == VACANT for z in named if z != 4)
 
 
 def test_lease_only_with_a_majority_of_distinct_robots():

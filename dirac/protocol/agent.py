@@ -15,7 +15,7 @@ tick. It never executes two moves for one tick.
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import dirac_msgs as m
 
@@ -25,7 +25,7 @@ from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from .agent_state import to_message
 from .config import ProtocolConfig
-from .io import Move, Output, publish
+from .io import Move, Output, Persist, publish
 from .jobs import CostFn, choose_bids
 from .planner import ZonePlanner
 from .snapshot import intact, newer
@@ -35,11 +35,21 @@ S = m.agent_state_t
 FAREWELLS = 10  # ticks a robot tells a zone it left that it is gone (loss-proof)
 
 
+class AgentDisk(NamedTuple):
+    """What an agent writes after each move (``io.Persist`` key ``agent``):
+    a restarted robot never acks a tick twice, and the snapshots it
+    executed (its zones' agreed state: jobs, assignments) outlive it."""
+
+    committed: int
+    latest: tuple[m.zone_snapshot_t, ...]
+    finished: tuple[int, ...]  # migrations carried out
+
+
 class Agent:
     def __init__(
         self, robot: int, cell: Cell, grid: Grid, layout: ZoneLayout, config: ProtocolConfig,
         planner: ZonePlanner, cost: CostFn, leaders: Mapping[int, tuple[int, int]],
-        incarnation: int = 0, now: float = 0.0,
+        incarnation: int = 0, now: float = 0.0, disk: AgentDisk | None = None,
     ) -> None:
         self.robot, self.cell = robot, cell
         self.grid, self.layout, self.cfg = grid, layout, config
@@ -62,6 +72,14 @@ class Agent:
         self.restarted = incarnation > 0
         self.stats = {"moves": 0, "waits": 0, "failed": 0, "stale": 0, "skipped": 0, "jobs": 0}
         self._reset_round()
+        if disk is not None:
+            self.committed, self.finished = disk.committed, set(disk.finished)
+            self.latest = {s.zone: s for s in disk.latest}
+            self._take_assignments([self.latest[z] for z in sorted(self.latest)])
+
+    def disk(self) -> Persist:
+        return Persist("agent", AgentDisk(self.committed, tuple(self.latest[z] for z in sorted(self.latest)),
+                                          tuple(sorted(self.finished))))
 
     def _reset_round(self) -> None:
         self.ticks: dict[int, m.tick_t] = {}
@@ -240,7 +258,7 @@ class Agent:
         self._bookkeep(moved, ev, route)
         snaps = self.snaps
         self._take_assignments(list(snaps.values()))
-        out: list[Output] = []
+        out: list[Output] = [self.disk()]  # on disk before any zone hears the move is done
         for z, s in sorted(snaps.items()):
             if any(st.robot_id == self.robot for st in s.states):
                 a = m.tick_ack_t()

@@ -29,6 +29,7 @@ class ProtocolConfig:
     confidence_ms: float = 400.0  # majority must be heard within this window
     balance_ms: float = 1500.0  # load-balancing decision period
     hysteresis: int = 20  # summaries a better leader candidate must lead
+    handover_ms: float = 3000.0  # a deposed leader offers its last snapshot to the next this long
     # jobs
     bids_per_zone: int = 4  # an idle member bids for this many jobs per zone
     done_keep: int = 400  # ticks a completed job id is remembered by its zone

@@ -16,7 +16,7 @@ super-leader names another, so two leaders never act for one zone.
 
 from __future__ import annotations
 
-from typing import Callable, Mapping
+from typing import AbstractSet, Callable, Mapping
 
 import dirac_msgs as m
 
@@ -24,7 +24,7 @@ from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from . import snapshot as snap_mod
 from .config import ProtocolConfig
-from .io import Output, publish
+from .io import Output, Persist, publish
 from .jobs import assign
 from .migration import migration_targets
 from .snapshot import Blocked
@@ -41,11 +41,16 @@ class ZoneLeader:
         self, zone: int, me: int, term: int, grid: Grid, layout: ZoneLayout,
         config: ProtocolConfig, leaders: Mapping[int, tuple[int, int]],
         latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
-        my_cell: Callable[[], Cell], lease_until: float = 0.0,
+        my_cell: Callable[[], Cell], lease_until: float = 0.0, vacant: AbstractSet[int] = frozenset(),
+        previous: int | None = None,
     ) -> None:
+        """``previous``: the zone's last leader; recovery waits for its
+        hand-over (its last snapshot) as for a member's, up to the timeout."""
         self.zone, self.me, self.term = zone, me, term
         self.grid, self.layout, self.cfg = grid, layout, config
         self.leaders = leaders  # zone -> (leader, term), the node's view
+        self.vacant = vacant  # zones the super-leader declared vacant, the node's view
+        self.previous = previous if previous != me else None
         self.my_cell = my_cell
         self.state = ZoneState()
         self.tick = committed_tick
@@ -92,6 +97,11 @@ class ZoneLeader:
         self.states: dict[int, m.agent_state_t] = {}
         self.deadline = now + 2 * self.cfg.state_timeout_ms
         self.resend_at = now  # the tick goes out at the first on_timer
+
+    def _recovered_early(self, now: float) -> None:
+        """Every member and the previous leader answered: no need to wait."""
+        if self.expected <= set(self.states) and self.previous in (None, *self.states):
+            self.deadline = now
 
     def _end_recovery(self, now: float) -> list[Output]:
         best = self.best
@@ -178,7 +188,7 @@ class ZoneLeader:
         self.stats["rounds"] += 1
         self.state_acks: set[int] = set()
         self._snapshot_out = publish(self._ch("SNAPSHOT"), self.snapshot)  # encoded once
-        out.append(self._snapshot_out)
+        out += [Persist(f"zone/{self.zone}", self.snapshot), self._snapshot_out]  # written, then sent
         if not listed:  # nobody to wait for
             out += self._complete(now, False)
         return out
@@ -235,8 +245,11 @@ class ZoneLeader:
     def _try_open(self, now: float) -> list[Output]:
         if self.phase != WAIT or not self._leased(now):
             return []
-        for n in self.layout.neighbours(self.zone):  # led, as far as we know or hear
-            if (n in self.leaders or n in self.nbr_done) and self.nbr_done.get(n, -1) < self.tick:
+        # every neighbour not declared vacant must have finished this round: one
+        # we know nothing of (a leader newly named, that missed an assignment)
+        # may be running, and running ahead of it would break the one clock
+        for n in self.layout.neighbours(self.zone):
+            if n not in self.vacant and self.nbr_done.get(n, -1) < self.tick:
                 return []
         return self._open(now)
 
@@ -301,9 +314,12 @@ class ZoneLeader:
                 if all(s.robot_id in self.acks for s in self.snapshot.states):
                     return self._complete(now, False)
         elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
-            if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone \
-                    and snap_mod.newer(msg.snapshot, self.best):
-                self.best = msg.snapshot
+            if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone:
+                if snap_mod.newer(msg.snapshot, self.best):
+                    self.best = msg.snapshot
+                if msg.robot_id == self.previous:
+                    self.previous = None  # handed over
+                    self._recovered_early(now)
         elif topic == "JOIN":
             return self._on_join(msg)
         elif topic == "MANDATE" and msg.from_zone == self.zone:
@@ -332,8 +348,7 @@ class ZoneLeader:
             self.absent.pop(s.robot_id, None)
         if self.phase == RECOVER and s.tick == self.tick:
             self.states[s.robot_id] = s
-            if self.expected <= set(self.states):
-                self.deadline = now
+            self._recovered_early(now)
             return []
         if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
             self._early[s.robot_id] = s

@@ -14,16 +14,19 @@ whenever its zones or roles change.
 
 from __future__ import annotations
 
+from typing import Mapping
+
 import dirac_msgs as m
 
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from .agent import Agent
 from .config import ProtocolConfig
-from .io import Output, Subscribe, Unsubscribe
+from .io import Output, Persist, Subscribe, Unsubscribe, publish
 from .jobs import CostFn
 from .leader import ZoneLeader
 from .planner import ZonePlanner
+from .snapshot import newer
 from .superleader import VACANT, SuperLeader, Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
@@ -37,17 +40,31 @@ class Node:
     def __init__(
         self, robot: int, cell: Cell, grid: Grid, layout: ZoneLayout, config: ProtocolConfig,
         planner: ZonePlanner, cost: CostFn, roster: int, *, incarnation: int = 0, now: float = 0.0,
-        balance: bool = True,
+        balance: bool = True, stable: Mapping[str, object] | None = None,
     ) -> None:
+        """``stable``: what the robot wrote to stable storage (``Persist``
+        outputs, the latest value per key) before a restart; None: a new robot."""
+        stable = stable or {}
         self.robot, self.grid, self.layout, self.cfg = robot, grid, layout, config
         self.roster, self.balance = roster, balance
         self.leaders: dict[int, tuple[int, int]] = {}  # zone -> (leader, term), VACANT zones left out
         self.terms: dict[int, int] = {}  # zone -> highest leader term seen
-        self.agent = Agent(robot, cell, grid, layout, config, planner, cost, self.leaders, incarnation, now)
+        self.vacant: set[int] = set()  # zones declared vacant (by their latest assignment)
+        # zone -> (the last snapshot it decided as the zone's leader, until when it offers it
+        # to the zone's next leader): an outsider leader's zone state has no other holder
+        self.handover: dict[int, tuple[m.zone_snapshot_t, float]] = {}
+        self.agent = Agent(robot, cell, grid, layout, config, planner, cost, self.leaders, incarnation, now,
+                           stable.get("agent"))
+        for key in sorted(k for k in stable if k.startswith("zone/")):  # zones it led: a new leader's base
+            snap = stable[key]
+            self.handover[snap.zone] = (snap, now + config.handover_ms)
+            if newer(snap, self.agent.latest.get(snap.zone)):
+                self.agent.latest[snap.zone] = snap
         self.leading: dict[int, ZoneLeader] = {}
-        self.voter = Voter(robot, roster, config, now)
+        self.voter = Voter(robot, roster, config, now, stable.get("vote"))
+        self.stable = self.voter.stable()  # as last written to stable storage
         self.super: SuperLeader | None = None
-        self.super_term_seen = 0
+        self.super_term_seen = self.voter.followed  # older assignments are stale after a restart too
         self.wire = WireStats()
         self.subs: set[str] = set()
         self._key: tuple = ()
@@ -60,6 +77,7 @@ class Node:
         want = set(GLOBAL_SUBS)
         for z in self.agent.memberships():
             want.update(zone_channel(z, t) for t in MEMBER_TOPICS)
+        want.update(zone_channel(z, "GLOBAL_TICK") for z in self.handover)
         for ldr in self.leading.values():
             want.update(ldr.channels())
             want.update(LEADER_GLOBAL)
@@ -71,7 +89,7 @@ class Node:
 
     def _roles_key(self) -> tuple:
         return (self.agent.memberships(), tuple(self.leading), self.super is not None,
-                self.voter.candidate_term is not None)
+                self.voter.candidate_term is not None, tuple(self.handover))
 
     def _resubscribe(self) -> list[Output]:
         self._key = self._roles_key()
@@ -97,7 +115,7 @@ class Node:
     def _zone(self, zone: int, topic: str, msg, now: float) -> list[Output]:
         a = self.agent
         if topic == "GLOBAL_TICK":
-            return a.on_tick(msg, now)
+            return a.on_tick(msg, now) + self._hand_over(msg, now)
         if topic == "SNAPSHOT":
             return a.on_snapshot(msg, now)
         out: list[Output] = []
@@ -114,6 +132,24 @@ class Node:
         if ldr is not None:
             out += ldr.handle(topic, msg, now)
         return out
+
+    def _hand_over(self, t: m.tick_t, now: float) -> list[Output]:
+        """Answer a newer leader's recovery tick with the zone's last
+        snapshot this robot decided as its leader."""
+        entry = self.handover.get(t.zone)
+        if entry is None:
+            return []
+        snap, until = entry
+        if now > until:
+            del self.handover[t.zone]
+            return []
+        if t.leader_id == self.robot or t.term <= snap.term:
+            return []
+        self.handover[t.zone] = (snap, min(until, now + 2 * self.cfg.state_timeout_ms))  # its recovery's span
+        r = m.resync_response_t()
+        r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, snap.tick
+        r.accepted, r.snapshot = True, snap
+        return [publish(zone_channel(t.zone, "RESYNC"), r)]
 
     def _global(self, topic: str, msg, now: float) -> list[Output]:
         if topic == "DIRAC_LEADER":
@@ -155,17 +191,23 @@ class Node:
         old = self.leading.pop(a.zone, None)
         if old is not None:
             old.stop()
+            if old.snapshot is not None and old.snapshot.zone == a.zone:
+                self.handover[a.zone] = (old.snapshot, now + self.cfg.handover_ms)
         if a.leader_id == VACANT:
+            self.vacant.add(a.zone)
             self.leaders.pop(a.zone, None)
             for ldr in self.leading.values():
                 ldr.forget(a.zone)
             return []
+        self.vacant.discard(a.zone)
         self.leaders[a.zone] = (a.leader_id, a.leader_term)
         if a.leader_id == self.robot:
             self.leading[a.zone] = ZoneLeader(
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
                 self.agent.latest.get(a.zone), max(self.agent.committed, a.tick), now, lambda: self.agent.cell,
+                vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
             )
+            self.handover.pop(a.zone, None)
         return []
 
     def _maybe_become_super(self, now: float) -> None:
@@ -199,7 +241,12 @@ class Node:
         return self._after(out)
 
     def _after(self, out: list[Output]) -> list[Output]:
-        """Subscriptions follow memberships and roles."""
+        """The vote reaches stable storage before any message goes out;
+        subscriptions follow memberships and roles."""
+        vote = self.voter.stable()
+        if vote != self.stable:
+            self.stable = vote
+            out = [Persist("vote", vote), *out]
         if self._roles_key() != self._key:
             out = out + self._resubscribe()
         return out

@@ -30,6 +30,7 @@ send them one zone on toward it; the next zone passes them on.
 from __future__ import annotations
 
 from collections import deque
+from typing import NamedTuple
 
 import dirac_msgs as m
 
@@ -39,6 +40,14 @@ from .io import Output, publish
 from .wire import zone_channel
 
 VACANT = -1
+
+
+class Vote(NamedTuple):
+    """A voter's stable state (see ``io.Persist``)."""
+
+    term: int  # highest super-leader term voted or stood in
+    voted_for: int  # in ``term`` (-1: nobody)
+    followed: int  # term of the super-leader last followed
 
 
 class Voter:
@@ -51,18 +60,22 @@ class Voter:
     cannot depose a working super-leader; it follows that super-leader's
     heartbeat instead."""
 
-    def __init__(self, me: int, roster: int, config: ProtocolConfig, now: float) -> None:
+    def __init__(self, me: int, roster: int, config: ProtocolConfig, now: float,
+                 stable: Vote | None = None) -> None:
         self.me, self.roster, self.cfg = me, roster, config
-        self.term = 0
-        self.followed = 0
+        self.term = stable.term if stable else 0
+        self.followed = stable.followed if stable else 0
         self.super_id: int | None = None
         self.heard = now
-        self.live = False  # heard a super-leader within election_ms
         self.candidate_term: int | None = None
         self.votes: set[int] = set()
-        self.voted_for: int | None = None  # in self.term
+        self.voted_for: int | None = stable.voted_for if stable and stable.voted_for >= 0 else None  # in self.term
         self.elected: int | None = None  # the term we won, if any
         self.ask_again = float("inf")
+
+    def stable(self) -> Vote:
+        """What must survive a restart."""
+        return Vote(self.term, -1 if self.voted_for is None else self.voted_for, self.followed)
 
     def deadline(self) -> float:
         t = self.heard + self.cfg.election_ms + self.me * self.cfg.election_stagger_ms
@@ -127,7 +140,8 @@ class Voter:
                 return False
             self.elected = None  # a newer super-leader: step down
         self.followed, self.super_id, self.heard = h.term, h.robot_id, now
-        self.term = max(self.term, h.term)
+        if h.term > self.term:  # a term we never voted in
+            self.term, self.voted_for = h.term, None
         if h.robot_id != self.me:
             self.candidate_term = None
         return True
@@ -150,6 +164,7 @@ class SuperLeader:
         self.better: dict[int, int] = {}  # zone -> summaries in a row a candidate led
         self.wanted: dict[int, float] = {}  # leaderless zone -> last time a job for it came
         self.named: dict[int, float] = {}  # zone -> when its leader was named
+        self.previous: dict[int, int] = {}  # zone -> the leader before the current one
         self.last_tick: dict[int, int] = {}  # zone -> latest round it heard of (a new leader starts past it)
         self.seq = 0
         self.next_beat = now
@@ -235,7 +250,12 @@ class SuperLeader:
     def _assignment(self, zone: int, leader: int, term: int) -> m.leader_assignment_t:
         a = m.leader_assignment_t()
         a.super_term, a.super_leader_id, a.zone, a.leader_id, a.leader_term = self.term, self.me, zone, leader, term
-        a.tick = self.last_tick.get(zone, -2) + 1  # its old leader may have finished one more
+        a.previous_leader_id = self.previous.get(zone, VACANT)
+        # past its old leader's last round (it may have finished one more),
+        # and on its neighbours' clock: a zone this super-leader never heard
+        # of (led before a failover, or vacant since) runs no round number again
+        nbrs = [self.last_tick[n] for n in self.layout.neighbours(zone) if n in self.last_tick]
+        a.tick = max([self.last_tick.get(zone, -2) + 1, *nbrs])
         return a
 
     def _elect(self, now: float) -> list[Output]:
@@ -260,8 +280,10 @@ class SuperLeader:
                 if outsider is not None:
                     cands = [(1 << 62, outsider)]
             if not cands:
-                if silent and cur is not None and cur[0] != VACANT and now >= self.grace_until + self.cfg.leader_timeout_ms:
-                    out.append(self._name(z, VACANT, now))  # nobody there: neighbours stop waiting on it
+                # nobody there: neighbours stop waiting on it (also on a zone this
+                # super-leader never heard of: its leader may have died before)
+                if cur is None or (silent and cur[0] != VACANT and now >= self.grace_until + self.cfg.leader_timeout_ms):
+                    out.append(self._name(z, VACANT, now))
                 continue
             out.append(self._name(z, min(cands)[1], now))
         return out
@@ -285,6 +307,9 @@ class SuperLeader:
 
     def _name(self, zone: int, leader: int, now: float) -> Output:
         term = self._next_id()
+        cur = self.leaders.get(zone, (VACANT, 0))[0]
+        if cur not in (VACANT, leader):
+            self.previous[zone] = cur
         self.leaders[zone] = (leader, term)
         self.named[zone] = now
         self.summaries.pop(zone, None)

@@ -27,7 +27,7 @@ from sim_backend.world import World
 from ..controller import JobController, JobSpec
 from ..planning.decision import PlannerConfig
 from ..protocol.config import ProtocolConfig
-from ..protocol.io import Move, Publish, Subscribe, Unsubscribe
+from ..protocol.io import Move, Persist, Publish, Subscribe, Unsubscribe
 from ..protocol.jobs import path_cost
 from ..protocol.node import Node
 from ..protocol.planner import ZonePlanner
@@ -86,6 +86,7 @@ class FleetSim:
         self.scheduled: dict[int, float] = {}
         self.nodes: dict[int, Node] = {}
         self.incarnation = [0] * self.n
+        self.stable: dict[int, dict[str, object]] = {}  # robot -> its disk (what it persisted), kept across crashes
         self.crashed: set[int] = set()
         self.max_tick = -1
         self.tick_times: list[float] = []  # time the fleet first reached each tick
@@ -109,7 +110,8 @@ class FleetSim:
         sc = self.sc
         planner = self.shared or ZonePlanner(sc.grid, sc.layout, sc.planner, self.distances)
         node = Node(r, self.world.cell_of(r), sc.grid, sc.layout, sc.protocol, planner, self.cost, self.n,
-                    incarnation=self.incarnation[r], now=self.now, balance=sc.balance)
+                    incarnation=self.incarnation[r], now=self.now, balance=sc.balance,
+                    stable=self.stable.get(r))
         self.nodes[r] = node
         self._apply(r, node.start(self.now))
         self._reschedule(r)
@@ -148,6 +150,8 @@ class FleetSim:
                 self._publish(src, o)
             elif isinstance(o, Move):
                 self.world.command(self.now, o.robot, o.tick, o.cell)
+            elif isinstance(o, Persist):
+                self.stable.setdefault(src, {})[o.key] = o.value
             elif isinstance(o, Subscribe):
                 self.net.subscribe(src, o.channel)
             elif isinstance(o, Unsubscribe):

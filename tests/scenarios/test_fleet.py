@@ -187,11 +187,6 @@ def test_super_leader_crash_and_restart() -> None:
     assert run.s["super_leader_changes"] >= 1, run
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "6 robots (random_starts/random_jobs, seed 4, 8 jobs), faults 'crash-super@10,crash-super@40,restart@70': "
-    "after the second super-leader crash (robot 1, alone in zone 6) the fleet does not advance a tick for 20 s "
-    "although 4 of 6 robots live, until the restart: the third super-leader never heard of zone 6, so it "
-    "neither re-leads it nor names it vacant, and its neighbours wait for it"))
 def test_super_leader_crash_twice() -> None:
     run = random_fleet(6, 8, "crash-super@10,crash-super@40,restart@70", seed=4)
     check(run)
@@ -254,11 +249,6 @@ def test_lone_robot_crash_and_restart() -> None:
     assert run.done_by(3) == 3, run
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "robot 1, alone in zone 6 and its leader, crashes at tick 20 and restarts at tick 40 with no snapshot; "
-    "named zone 6's leader again (term 16777227) it runs zone 6's rounds again from tick 0, acking each "
-    "(result FAILED) until it catches up: two digests for rounds 0.. of zone 6, digest_splits=21. "
-    "Replay: dirac sim --agents 4 --jobs 4 --seed 2 --max-ticks 300 --faults 'crash=robot1@20,restart=robot1@40'"))
 def test_lone_leader_restart_does_not_rerun_rounds() -> None:
     run = random_fleet(4, 4, "crash=robot1@20,restart=robot1@40", seed=2, max_ticks=300)
     check(run)
