@@ -158,31 +158,54 @@ def _search(
     """Weighted best-first search over joint configurations: depth plus twice
     the stuck robot's potential plus what the others have been displaced.
     One robot moves per edge, so a child's score and its count of displaced
-    robots follow from its parent's in O(1)."""
-    def excess(i: int, c: Cell) -> int:
-        return max(0, fields[i][c] - before[i])
-
+    robots follow from its parent's in O(1) (per-cell tables, read once)."""
+    cells = list(options_at)
+    lead = {c: 2 * fields[0][c] for c in cells}  # the stuck robot's score per cell
+    # the others': how far a cell is past the robot's start potential
+    excess = [{c: max(0, f[c] - b) for c in cells} for f, b in zip(fields[1:], before[1:])]
     unit = _step_cost(fields[0], start[0], options_at[start[0]])
-    floor = min(fields[0][c] for c in options_at)  # nothing in the window beats this
+    floor = min(fields[0][c] for c in cells)  # nothing in the window beats this
+    f0 = fields[0]
     parent: dict[Joint, Joint] = {start: start}
     best, best_key = None, (before[0], 0)
     todo = [(2 * before[0], 0, start, 2 * before[0], 0, 0)]  # f, tiebreak, q, score, displaced, depth
+    pop, push = heapq.heappop, heapq.heappush
     while todo and len(parent) < max_nodes and best_key[0] > floor:
-        _, _, q, score, displaced, depth = heapq.heappop(todo)
-        for i, u, nq in single_moves(q, [options_at[c] for c in q]):
-            if nq in parent:
-                continue
-            parent[nq] = q
-            c = q[i]
+        _, _, q, score, displaced, depth = pop(todo)
+        held = set(q)
+        depth += 1
+        base = unit * depth
+        for i, c in enumerate(q):
+            head, tail = q[:i], q[i + 1 :]
             if i == 0:
-                nscore, ndisp = score + 2 * (fields[0][u] - fields[0][c]), displaced
-            else:
-                old, new = excess(i, c), excess(i, u)
+                here = lead[c]
+                for u in options_at[c]:
+                    if u in held:
+                        continue
+                    nq = (u, *tail)
+                    if nq in parent:
+                        continue
+                    parent[nq] = q
+                    nscore = score + lead[u] - here
+                    if displaced == 0 and (f0[u], depth) < best_key:
+                        best, best_key = nq, (f0[u], depth)  # the stuck robot as far on as it gets
+                    push(todo, (base + nscore, len(parent), nq, nscore, displaced, depth))
+                continue
+            ex = excess[i - 1]
+            old = ex[c]
+            for u in options_at[c]:
+                if u in held:
+                    continue
+                nq = (*head, u, *tail)
+                if nq in parent:
+                    continue
+                parent[nq] = q
+                new = ex[u]
                 nscore, ndisp = score + new - old, displaced + (new > 0) - (old > 0)
-            key = (fields[0][nq[0]], depth + 1)
-            if ndisp == 0 and key < best_key:
-                best, best_key = nq, key  # the stuck robot as far on as it gets
-            heapq.heappush(todo, (unit * (depth + 1) + nscore, len(parent), nq, nscore, ndisp, depth + 1))
+                key = (f0[nq[0]], depth)
+                if ndisp == 0 and key < best_key:
+                    best, best_key = nq, key
+                push(todo, (base + nscore, len(parent), nq, nscore, ndisp, depth))
     return _routes(robots, compress(unwind(parent, best))) if best is not None else {}
 
 
