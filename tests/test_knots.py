@@ -14,7 +14,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dirac.planning.knots import compress, single_moves, untangle, window
+from dirac.planning.knots import WIDEST, compress, escalate, single_moves, untangle, window
 from dirac.world.distance import Distances
 from dirac.world.grid import Grid
 from dirac.world.movingai import parse_map
@@ -131,6 +131,38 @@ def test_untangle_is_deterministic() -> None:
     runs = [untangle(0, cells, dist, [0, 1, 2], g.neighbor_table, everywhere) for _ in range(3)]
     assert runs[0] == runs[1] == runs[2]
 
+
+
+# A loop of 1-wide aisles around a block: robot 0 must pass robot 1, whose
+# goal lies just before its own, so it has to go round the block.
+LOOP = (".......", ".@@@@@.", ".......")
+
+
+def test_first_tries_are_the_small_window() -> None:
+    g, cells, goals, dist = knot()
+    assert escalate(0, cells, dist, g.neighbor_table, everywhere, 1) == untangle(
+        0, cells, dist, (), g.neighbor_table, everywhere, radius=4, cap=4, max_nodes=2000
+    )
+
+
+def test_a_knot_that_resists_is_untied_in_a_wider_window() -> None:
+    g = text_map(*LOOP)
+    cells, goals = [g.cell(2, 1), g.cell(2, 3)], [g.cell(2, 5), g.cell(2, 4)]
+    dist = fields(g, goals)
+    first = escalate(0, cells, dist, g.neighbor_table, everywhere, 1)
+    assert first[0][-1] != goals[0]  # the small window cannot reach round the block
+    for attempt in range(4, WIDEST + 3):
+        routes = escalate(0, cells, dist, g.neighbor_table, everywhere, attempt)
+        configs = check_routes(g, cells, dist, 0, routes)
+        assert configs[-1][0] == goals[0]
+
+
+def test_escalation_is_deterministic() -> None:
+    g = text_map(*LOOP)
+    cells, goals = [g.cell(2, 1), g.cell(2, 3)], [g.cell(2, 5), g.cell(2, 4)]
+    dist = fields(g, goals)
+    runs = [escalate(0, cells, dist, g.neighbor_table, everywhere, 5) for _ in range(2)]
+    assert runs[0] == runs[1]
 
 MAPS = [
     text_map(*KNOT),

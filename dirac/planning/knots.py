@@ -35,7 +35,6 @@ from typing import Callable, Iterator, Sequence
 
 from ..world.grid import Cell
 from .astar import unwind
-from .lacam import local_goals, solve_window, window_distances
 
 Route = tuple[Cell, ...]  # cells at the ends of the next ticks
 Joint = tuple[Cell, ...]  # one cell per robot of the knot
@@ -228,49 +227,47 @@ def _routes(robots: Sequence[int], path: Sequence[Joint]) -> dict[int, Route]:
     return out
 
 
-# -- knots that resist: a local LaCAM --------------------------------------------
+# -- knots that resist: wider windows ------------------------------------------
+
+WIDEST = 5  # how many times a resisting knot's window grows past the first (radius 14, 64k nodes)
 
 
-def untangle_search(
+def escalate(
     center: int,
     cells: Sequence[Cell],
     dist: Sequence[Sequence[int]],
-    order: Sequence[int],
     nbr: Sequence[tuple[Cell, ...]],
     allowed: Callable[[Cell], bool],
-    radius: int = 8,
-    cap: int = 24,
-    max_nodes: int = 500,
+    attempt: int,
+    grow: int = 1,
 ) -> dict[int, Route]:
-    """Routes from a complete search (lacam.py) over the window's robots
-    toward local goals: the stuck robot to the window cell nearest its goal,
-    every other robot to a cell no farther from its own than where it stands."""
-    area, near = _knot(center, cells, nbr, allowed, radius, cap)
-    chosen = set(near) | {center}
-    rank = {k: r for r, k in enumerate(order)}
-    robots = [center] + sorted((k for k in chosen if k != center), key=rank.__getitem__)
-    goals = local_goals(robots, cells, dist, sorted(area))
-    if goals is None or dist[center][goals[0]] >= dist[center][cells[center]]:
-        return {}
-    if sum(dist[k][g] for k, g in zip(robots, goals)) >= sum(dist[k][cells[k]] for k in robots):
-        return {}  # no net progress: it would only shuffle the knot
-    options = {c: (c, *(u for u in nbr[c] if u in area)) for c in area}
-    far = len(area) + 1
-    steer = []
-    for k, g in zip(robots, goals):
-        d = window_distances(g, options)
-        if cells[k] not in d:
-            return {}  # its local goal is walled off inside the window
-        steer.append(_Dense(d, far))
-    path = solve_window(tuple(cells[k] for k in robots), goals, steer, options, max_nodes)
-    return _routes(robots, path) if path else {}
+    """Routes for the ``attempt``-th try (1, 2, ...) at robot ``center``'s
+    knot. The first ``grow + 1`` tries search small windows (radius and cap
+    4, 5, ...); a knot that resists them (robots reordering through a loop
+    of aisles, parked robots stepping out of a pocket and back) gets a
+    window two cells wider per try and twice the budget, up to ``WIDEST``
+    times, with two robot caps: a few robots (the others stay put, so the
+    search is deep) and, unless that already brings the stuck robot as far
+    as the window allows, more (others can make room): the plan that takes
+    the stuck robot farther wins (ties: the first)."""
+    if attempt <= grow + 1:
+        a = attempt - 1
+        return untangle(center, cells, dist, (), nbr, allowed, radius=4 + a, cap=4 + a, max_nodes=2000 * (1 + a))
+    g = min(attempt - grow - 1, WIDEST)
+    radius, budget = 4 + 2 * g, 2000 << g
+    f, here = dist[center], cells[center]
+    best: dict[int, Route] = {}
+    reach = f[here]
+    for cap in sorted({4 + min(g, 2), 4 + 2 * min(g, 2)}):
+        routes = untangle(center, cells, dist, (), nbr, allowed, radius=radius, cap=cap, max_nodes=budget)
+        got = f[routes[center][-1]] if routes else reach
+        if got < reach:
+            best, reach = routes, got
+        if reach == f[_goal_cell(f, here, nbr, allowed, radius)]:
+            break  # as far as the window goes
+    return best
 
 
-class _Dense:
-    """dict-backed distances read like a field (cut-off cells: ``far``)."""
-
-    def __init__(self, d: dict[Cell, int], far: int) -> None:
-        self.d, self.far = d, far
-
-    def __getitem__(self, c: Cell) -> int:
-        return self.d.get(c, self.far)
+def _goal_cell(f: Sequence[int], here: Cell, nbr: Sequence[tuple[Cell, ...]], allowed: Callable[[Cell], bool], radius: int) -> Cell:
+    """The window cell nearest the goal (ties: the lowest cell)."""
+    return min(window(here, nbr, allowed, radius), key=lambda c: (f[c], c))

@@ -30,7 +30,7 @@ from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneId, ZoneLayout
 from .guidance import FieldMemo
-from .knots import untangle, untangle_search
+from .knots import escalate
 from .state import Eviction, Key, RobotState, ZonePlan, inherited, priority, target, tie_hash
 
 FREE = -1  # no robot in a cell / no decision yet
@@ -81,7 +81,7 @@ class PibtResolver:
 
 def _attempt(stuck: int, after: int) -> int:
     """Which untying attempt is due now (1, 2, 3...), or 0: one every
-    ``after`` stuck ticks, each searching a wider knot (see ``untie``)."""
+    ``after`` stuck ticks, each searching a wider knot (knots.escalate)."""
     n, r = divmod(stuck, after)
     return n if stuck > 0 and r == 0 else 0
 
@@ -134,25 +134,8 @@ class _Plan:
             s = m[k]
             attempt = 0 if self.routes[k] else _attempt(s.stuck, self.knot_after)
             if attempt and owner[s.cell] == zone and s.cell != self.goals[k]:
-                grow = min(attempt, self.knot_grow + 1) - 1  # a knot that resists is searched wider
                 allowed = lambda c: owner[c] == zone  # noqa: E731
-                if attempt <= self.knot_grow + 1:
-                    routes = untangle(
-                        k, self.cells, self.dist, order, self.nbr, allowed,
-                        radius=4 + grow, cap=4 + grow, max_nodes=2000 * (1 + grow),
-                    )
-                else:  # still stuck: a complete search over the whole neighbourhood,
-                    # its budget doubling with each retry (a slow queue pays little)
-                    # retries past the eighth at the 16th, 32nd, 64th... only
-                    tries = attempt - self.knot_grow - 1
-                    routes = {}
-                    if tries <= 8 or tries & (tries - 1) == 0:
-                        budget = min(4000, 500 << min(tries - 1, 3))
-                        routes = untangle_search(
-                            k, self.cells, self.dist, order, self.nbr, allowed, max_nodes=budget
-                        )
-                    if not routes:
-                        routes = untangle(k, self.cells, self.dist, order, self.nbr, allowed)
+                routes = escalate(k, self.cells, self.dist, self.nbr, allowed, attempt, self.knot_grow)
                 for j, route in routes.items():
                     self.routes[j] = route
                     self.new_routes[m[j].robot] = route
