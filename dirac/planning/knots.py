@@ -157,55 +157,62 @@ def _search(
     """Weighted best-first search over joint configurations: depth plus twice
     the stuck robot's potential plus what the others have been displaced.
     One robot moves per edge, so a child's score and its count of displaced
-    robots follow from its parent's in O(1) (per-cell tables, read once)."""
+    robots follow from its parent's in O(1) (per-cell tables, read once).
+    A configuration is kept as one integer (a cell per ``bits`` bits): a
+    child is its parent plus one shifted difference, cheap to hash."""
     cells = list(options_at)
     lead = {c: 2 * fields[0][c] for c in cells}  # the stuck robot's score per cell
     # the others': how far a cell is past the robot's start potential
     excess = [{c: max(0, f[c] - b) for c in cells} for f, b in zip(fields[1:], before[1:])]
     unit = _step_cost(fields[0], start[0], options_at[start[0]])
     floor = min(fields[0][c] for c in cells)  # nothing in the window beats this
-    f0 = fields[0]
-    parent: dict[Joint, Joint] = {start: start}
+    f0, n = fields[0], len(start)
+    bits = max(cells).bit_length()
+    shifts = [bits * i for i in range(n)]
+    mask = (1 << bits) - 1
+    root = sum(c << b for c, b in zip(start, shifts))
+    parent: dict[int, int] = {root: root}
     best, best_key = None, (before[0], 0)
-    todo = [(2 * before[0], 0, start, 2 * before[0], 0, 0)]  # f, tiebreak, q, score, displaced, depth
+    todo = [(2 * before[0], 0, root, 2 * before[0], 0, 0)]  # f, tiebreak, q, score, displaced, depth
     pop, push = heapq.heappop, heapq.heappush
     while todo and len(parent) < max_nodes and best_key[0] > floor:
-        _, _, q, score, displaced, depth = pop(todo)
+        _, _, code, score, displaced, depth = pop(todo)
+        q = [(code >> b) & mask for b in shifts]
         held = set(q)
         depth += 1
         base = unit * depth
-        for i, c in enumerate(q):
-            head, tail = q[:i], q[i + 1 :]
-            if i == 0:
-                here = lead[c]
-                for u in options_at[c]:
-                    if u in held:
-                        continue
-                    nq = (u, *tail)
-                    if nq in parent:
-                        continue
-                    parent[nq] = q
-                    nscore = score + lead[u] - here
-                    if displaced == 0 and (f0[u], depth) < best_key:
-                        best, best_key = nq, (f0[u], depth)  # the stuck robot as far on as it gets
-                    push(todo, (base + nscore, len(parent), nq, nscore, displaced, depth))
+        here = lead[q[0]]
+        for u in options_at[q[0]]:  # the stuck robot steps
+            if u in held:
                 continue
-            ex = excess[i - 1]
+            nq = code + u - q[0]
+            if nq in parent:
+                continue
+            parent[nq] = code
+            nscore = score + lead[u] - here
+            if displaced == 0 and (f0[u], depth) < best_key:
+                best, best_key = nq, (f0[u], depth)  # the stuck robot as far on as it gets
+            push(todo, (base + nscore, len(parent), nq, nscore, displaced, depth))
+        key = (f0[q[0]], depth)
+        for i in range(1, n):  # another robot steps
+            c, b, ex = q[i], shifts[i], excess[i - 1]
             old = ex[c]
             for u in options_at[c]:
                 if u in held:
                     continue
-                nq = (*head, u, *tail)
+                nq = code + ((u - c) << b)
                 if nq in parent:
                     continue
-                parent[nq] = q
+                parent[nq] = code
                 new = ex[u]
                 nscore, ndisp = score + new - old, displaced + (new > 0) - (old > 0)
-                key = (f0[nq[0]], depth)
                 if ndisp == 0 and key < best_key:
                     best, best_key = nq, key
                 push(todo, (base + nscore, len(parent), nq, nscore, ndisp, depth))
-    return _routes(robots, compress(unwind(parent, best))) if best is not None else {}
+    if best is None:
+        return {}
+    path = [tuple((c >> b) & mask for b in shifts) for c in unwind(parent, best)]
+    return _routes(robots, compress(path))
 
 
 def _step_cost(field: Sequence[int], cell: Cell, options: Sequence[Cell]) -> int:
