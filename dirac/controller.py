@@ -165,7 +165,7 @@ class JobController:
     NODE = -1  # its node id on the network
 
     def __init__(self, grid: Grid, jobs: Sequence[JobSpec], retransmit_ms: float = 200.0,
-                 poll_ms: float = 2000.0):
+                 poll_ms: float = 500.0):
         if not (math.isfinite(retransmit_ms) and retransmit_ms > 0):
             raise ValueError(f"retransmit_ms must be a positive number, got {retransmit_ms}")
         if not poll_ms > 0:  # math.inf: never poll

@@ -137,3 +137,26 @@ def test_a_move_is_on_disk_before_it_is_acked_and_a_restart_resumes_from_it():
     (j,) = pub(back.start(3.0), "JOIN")
     assert j.committed_tick == 0  # it will not run tick 0 again
     assert a.on_move_done(0, mv.cell, True, 4.0) == []  # a repeated report: nothing written or sent
+
+
+def test_an_idle_robot_never_outranks_one_with_work():
+    """Waiting time counts ticks away from a goal; an idle robot has none,
+    so it stays at 0 and gets out of a working robot's way (PIBT order)."""
+    a = agent(cell=9)
+    for k in range(3):
+        (st,) = pub(a.on_tick(tick(k), 10.0 * k), "DB_UPDATE")
+        (mv,) = [o for o in a.on_snapshot(snapshot_of([st], k), 10.0 * k + 1) if isinstance(o, Move)]
+        a.on_move_done(k, mv.cell, True, 10.0 * k + 2)
+    assert a.status == m.agent_state_t.IDLE and a.waiting == 0
+
+
+def test_a_restarted_robot_asks_again_until_its_zone_answers():
+    a = agent(incarnation=1)
+    assert len(pub(a.start(0.0), "JOIN")) == 1
+    assert a.next_deadline() <= CFG.report_ms
+    assert [j.zone for j in pub(a.on_timer(CFG.report_ms), "JOIN")] == [0]  # the first one may be lost
+    r = m.resync_response_t()
+    r.robot_id, r.zone, r.leader_id, r.term, r.accepted = 1, 0, 0, T, True
+    r.snapshot = snapshot_of([], 5)
+    a.on_resync(r, CFG.report_ms + 1)
+    assert pub(a.on_timer(3 * CFG.report_ms), "JOIN") == []

@@ -152,7 +152,7 @@ def test_messages_per_robot_per_tick_do_not_grow_with_the_fleet() -> None:
 
 # ------------------------------------------------------------ faults
 def test_faults_from_a_spec_are_logged() -> None:
-    spec = "crash=robot1@15,restart=robot1@30,partition=robot0+robot2@40-55,lossburst=0.5@60-70"
+    spec = "crash=robot1@10,restart=robot1@20,partition=robot0+robot2@25-35,lossburst=0.5@38-44"
     sc = scenario(5, 10, seed=6, faults=parse_faults(spec))
     res = run(sc)
     check(res, 10)
@@ -193,6 +193,21 @@ def test_a_bad_spec_on_the_command_line_exits_2(capsys) -> None:
 
 # ------------------------------------------------------------ the command line
 SIM_ARGS = ["sim", "--agents", "4", "--jobs", "4", "--seed", "2", "--max-ticks", "300"]
+
+
+def test_a_run_that_does_not_finish_exits_3(capsys) -> None:
+    """No invariant broken, but 10 ticks are too few for 4 jobs: not a success."""
+    assert main(["sim", "--agents", "4", "--jobs", "4", "--seed", "2", "--max-ticks", "10", "--json"]) == 3
+    out, err = capsys.readouterr()
+    s = json.loads(out)
+    assert not s["finished"] and s["jobs_done"] < 4 and "not finished" in err
+
+
+def test_a_sweep_counts_violations_and_unfinished_runs_apart(capsys) -> None:
+    assert main(["sim", "--sweep", "2", "--agents", "3", "--jobs", "3", "--max-ticks", "10", "--json"]) == 3
+    out = json.loads(capsys.readouterr().out)
+    assert (out["seeds"], out["violations"], out["unfinished"]) == (2, 0, 2)
+    assert all(b["violations"] == {} and "dirac sim" in b["replay"] for b in out["failing"])
 
 
 def test_dirac_sim_prints_the_issue_figures(capsys) -> None:

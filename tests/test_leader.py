@@ -49,16 +49,17 @@ def started_leader():
     out = ldr.on_timer(0.0)
     assert msgs(out, "GLOBAL_TICK") and msgs(out, "DIRAC_ZONE_SUMMARY")
     out = ldr.on_timer(2 * CFG.state_timeout_ms)
-    assert ldr.phase == WAIT and msgs(out, "ROUND_DONE")[0].tick == -1
-    out = ldr.on_lease(lease(300), 300.0)
-    assert ldr.phase == COLLECT and ldr.tick == 0
-    assert msgs(out, "GLOBAL_TICK")[0].tick == 0
+    assert msgs(out, "ROUND_DONE")[0].tick == -1
+    # opened before any lease (only deciding needs one): members keep talking to it
+    assert ldr.phase == COLLECT and ldr.tick == 0 and msgs(out, "GLOBAL_TICK")[0].tick == 0
+    ldr.on_lease(lease(300), 300.0)
     return ldr
 
 
-def run_round(ldr, now, states, moves=None):
+def run_round(ldr, now, states, moves=None, pace=True):
     """Feed states as the round opens, let joiners' time pass, ack every
-    listed member (``now`` only orders the later inputs)."""
+    listed member (``now`` only orders the later inputs); ``pace``: then let
+    the round's time (``round_ms``) pass, so the next may open."""
     t0 = ldr.opened_at
     out = []
     for s in states:
@@ -71,16 +72,30 @@ def run_round(ldr, now, states, moves=None):
     for st in sn.states:
         cell = (moves or {}).get(st.robot_id, st.cell)
         done += ldr.handle("TICK_ACK", ack(st.robot_id, sn.tick, sn.digest, cell), now + 20)
+    if pace:
+        done += ldr.on_timer(max(now + 20, t0 + CFG.round_ms))
     return sn, out + done
 
 
 def test_a_round_tick_states_snapshot_acks_done():
     ldr = started_leader()
-    sn, out = run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)])
+    sn, out = run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)], pace=False)  # members: not paced
     assert [s.robot_id for s in sn.states] == [1, 2] and sn.tick == 0 and sn.term == TERM
     assert msgs(out, "ROUND_DONE")[0].tick == 0
-    assert ldr.phase == COLLECT and ldr.tick == 1  # no neighbour known: the next round opens
+    assert ldr.phase == COLLECT and ldr.tick == 1  # the neighbour is vacant: the next round opens
     assert ldr.expected == {1, 2}
+
+
+def test_a_zone_with_nobody_in_it_opens_rounds_no_faster_than_robots_step():
+    ldr = started_leader()
+    t0 = ldr.opened_at
+    out = ldr.on_timer(t0 + CFG.join_wait_ms)  # nobody came: decided and done at once
+    assert msgs(out, "ROUND_DONE") and ldr.phase == WAIT
+    assert ldr.next_deadline() <= t0 + CFG.round_ms
+    ldr.on_timer(t0 + CFG.round_ms - 1)
+    assert ldr.phase == WAIT
+    ldr.on_timer(t0 + CFG.round_ms)
+    assert ldr.phase == COLLECT and ldr.tick == 1
 
 
 def test_no_decision_without_a_lease():
@@ -190,6 +205,22 @@ def test_a_neighbour_not_declared_vacant_is_waited_for(vacant, opens):
     ldr.on_lease(lease(300), 300.0)
     run_round(ldr, 310.0, [state(1, 9, 0)])
     assert (ldr.phase, ldr.tick) == ((COLLECT, 1) if opens else (WAIT, 0))
+
+
+def test_a_joining_robot_blocks_its_cell_until_it_reports():
+    """A restarted robot stands where it stands: the next round treats it as
+    a silent member (its cell blocked) even if the zone forgot it."""
+    ldr = started_leader()
+    run_round(ldr, 310.0, [state(1, 9, 0)])
+    j = m.join_request_t()
+    j.robot_id, j.zone, j.cell, j.committed_tick, j.incarnation = 3, 0, 10, -1, 1
+    (r,) = msgs(ldr.handle("JOIN", j, 420.0), "RESYNC")
+    assert r.robot_id == 3 and r.snapshot.tick == 0
+    assert ldr.phase == COLLECT and 3 in ldr.expected
+    out = ldr.handle("DB_UPDATE", state(1, 9, 1), 420.0)
+    out += ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms)  # robot 3 says nothing this round
+    (sn,) = msgs(out, "SNAPSHOT")
+    assert (3, 10) in list(zip(sn.dead, sn.dead_cells))
 
 
 def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():

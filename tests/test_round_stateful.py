@@ -97,7 +97,8 @@ class ZoneRound(RuleBasedStateMachine):
         d.job_id, d.robot_id, d.zone, d.term = job, robot, 0, -1
         self.feed(self.ldr.handle("JOB_REPORT", d, self.now))
 
-    @rule(dt=st.sampled_from([1.0, CFG.join_wait_ms, CFG.retransmit_ms, CFG.state_timeout_ms, CFG.exec_timeout_ms]))
+    @rule(dt=st.sampled_from([1.0, CFG.join_wait_ms, CFG.retransmit_ms, CFG.state_timeout_ms, CFG.round_ms,
+                              CFG.exec_timeout_ms]))
     def wait(self, dt):
         self.now += dt
         self.renew()

@@ -22,6 +22,7 @@ from ..world.zones import ZoneLayout, parse_zones
 from .common import Progress, emit
 
 HELP = "simulate a whole fleet (protocol, faults, jobs) in one process"
+UNFINISHED = 3  # exit status: no invariant broken, but jobs left within --max-ticks (1: violated, 2: bad input)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,10 +70,18 @@ def run(args: argparse.Namespace) -> int:
     res = FleetSim(sc, progress=lambda t, d, n: progress(t, d)).run()
     progress.close()
     emit(res.summary, args.json, f"dirac sim: {args.agents} robots, {len(sc.jobs)} jobs, seed {args.seed}")
+    s = res.summary
     if not args.json:
         for line in res.fault_log:
             print(f"  fault: {line}")
-    return 1 if res.violations else 0
+    if res.violations:
+        print(f"dirac sim: invariants violated: {res.violations}", file=sys.stderr)
+        return 1
+    if not s["finished"]:
+        print(f"dirac sim: not finished: {s['jobs_done']}/{s['jobs_published']} jobs done in {s['ticks']} ticks "
+              f"(--max-ticks {args.max_ticks})", file=sys.stderr)
+        return UNFINISHED
+    return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -85,16 +94,18 @@ def _sweep(args: argparse.Namespace) -> int:
         res = FleetSim(scenario(args, seed, plan)).run()
         s = res.summary
         if res.violations or not s["finished"]:
-            bad.append({"seed": seed, "faults": str(plan), **res.violations, "finished": s["finished"],
+            bad.append({"seed": seed, "faults": str(plan), "violations": res.violations, "finished": s["finished"],
                         "replay": f"dirac sim --agents {args.agents} --jobs {args.jobs} --seed {seed} "
                                   f"--zones {args.zones} --max-ticks {args.max_ticks} --faults '{plan}'"})
         progress(i + 1, len(bad))
     progress.close()
-    out = {"seeds": args.sweep, "violations": len(bad), "failing": bad}
+    violated = sum(1 for b in bad if b["violations"])
+    out = {"seeds": args.sweep, "violations": violated, "unfinished": len(bad) - violated, "failing": bad}
     if args.json:
         print(json.dumps(out, sort_keys=True))
     else:
-        print(f"dirac sim --sweep: {args.sweep} seeds, {len(bad)} with violations")
+        print(f"dirac sim --sweep: {args.sweep} seeds ran, {violated} with violations, "
+              f"{len(bad) - violated} unfinished in {args.max_ticks} ticks")
         for b in bad:
             print(f"  seed {b['seed']}: {b}", file=sys.stdout)
-    return 1 if bad else 0
+    return 1 if violated else (UNFINISHED if bad else 0)

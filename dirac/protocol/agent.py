@@ -70,6 +70,9 @@ class Agent:
         self.heard: dict[int, float] = {}
         self.next_report = now + config.leader_timeout_ms
         self.restarted = incarnation > 0
+        self.joining: set[int] = set()  # zones not yet answering our join
+        self.last_sent: dict[int, float] = {}  # zone -> when we last sent it our state
+        self.next_join = float("inf")
         self.stats = {"moves": 0, "waits": 0, "failed": 0, "stale": 0, "skipped": 0, "jobs": 0}
         self._reset_round()
         if disk is not None:
@@ -100,11 +103,18 @@ class Agent:
 
     # ----------------------------------------------------------- start
     def start(self, now: float) -> list[Output]:
-        """A restarted robot asks every zone it is in for a resync."""
+        """A restarted robot asks every zone it is in for a resync (again
+        every ``report_ms`` until the zone answers or ticks to it: a join
+        also tells the leader which cell it stands in)."""
         if not self.restarted:
             return []
+        self.joining = set(self.memberships())
+        self.next_join = now + self.cfg.report_ms
+        return self._joins()
+
+    def _joins(self) -> list[Output]:
         out: list[Output] = []
-        for z in self.memberships():
+        for z in sorted(self.joining):
             j = m.join_request_t()
             j.robot_id, j.zone, j.cell, j.committed_tick, j.incarnation = \
                 self.robot, z, self.cell, self.committed, self.incarnation
@@ -122,6 +132,7 @@ class Agent:
         if t.zone not in self.memberships() or not self._from_leader(t.zone, t.leader_id, t.term):
             return []
         self.heard[t.zone] = now
+        self.joining.discard(t.zone)
         if self.moving is not None:
             return []  # answered after the move, from the next tick's retransmission
         if t.tick < self.k:  # a new leader recovering, or late: tell it where we are
@@ -145,6 +156,7 @@ class Agent:
         if self.first_tick_at is None:
             self.first_tick_at = now
             out = self._farewells()
+        self.last_sent[t.zone] = now
         return out + self._submit(t) + self._maybe_act(now)
 
     def _farewells(self) -> list[Output]:
@@ -207,6 +219,7 @@ class Agent:
             return []
         if not self._from_leader(r.zone, r.leader_id, r.term):
             return []
+        self.joining.discard(r.zone)
         snap = r.snapshot
         if newer(snap, self.latest.get(r.zone)):
             self.latest[r.zone] = snap
@@ -278,7 +291,8 @@ class Agent:
                 self.best, self.stuck = d, 0
             else:
                 self.stuck += 1
-        self.waiting = 0 if self.cell == self.goal else self.waiting + 1
+        # an idle robot is where it wants to be: it never outranks one with work to do
+        self.waiting = 0 if self.cell == self.goal or self.goal == NO_GOAL else self.waiting + 1
         self.evict = ev if not moved else None
         if route:
             route = route[1:] if route[0] == self.cell else ()
@@ -316,16 +330,37 @@ class Agent:
 
     # ----------------------------------------------------------- timers
     def next_deadline(self) -> float:
-        t = self.next_report
+        t = min(self.next_report, self.next_join if self.joining else float("inf"), self._keepalive_due())
         if self.first_tick_at is not None and self.moving is None and all(z in self.snaps for z in self.sent):
             t = min(t, self.first_tick_at + self.cfg.tick_wait_ms)
         return t
 
     def on_timer(self, now: float) -> list[Output]:
         out = self._maybe_act(now)
+        if now >= self._keepalive_due():
+            out += self._keepalives(now)
+        if self.joining and now >= self.next_join:
+            self.joining &= set(self.memberships())
+            self.next_join = now + self.cfg.report_ms
+            out += self._joins()
         if now >= self.next_report:
             self.next_report = now + self.cfg.report_ms
             out += self._election_reports(now)
+        return out
+
+    def _keepalive_due(self) -> float:
+        led = [self.last_sent.get(z, -1e18) for z in self.memberships() if z in self.leaders]
+        return min(led) + self.cfg.confidence_ms / 2 if led else float("inf")
+
+    def _keepalives(self, now: float) -> list[Output]:
+        """While rounds stall (a dead neighbour, no lease) tell our zones we
+        are alive: their summaries vouch for us, so the super-leader keeps
+        its majority. An old tick number: a leader takes it for no round."""
+        out: list[Output] = []
+        for z in self.memberships():
+            if z in self.leaders and now >= self.last_sent.get(z, -1e18) + self.cfg.confidence_ms / 2:
+                self.last_sent[z] = now
+                out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.committed, self.leaders[z][1])))
         return out
 
     def _election_reports(self, now: float) -> list[Output]:

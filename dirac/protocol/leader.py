@@ -56,6 +56,7 @@ class ZoneLeader:
         self.tick = committed_tick
         self.lease_until = lease_until
         self.nbr_done: dict[int, int] = {}
+        self.answered: dict[int, float] = {}  # neighbour -> when we last re-sent it our round done
         self.absent: dict[int, int] = {}
         self.last_heard: dict[int, float] = {}  # robot -> when its state or ack last came
         self.newest: dict[int, int] = {}  # robot -> tick of its latest state
@@ -66,10 +67,13 @@ class ZoneLeader:
         self.mandates_done: set[int] = set()
         self.snapshot: m.zone_snapshot_t | None = latest
         self._early: dict[int, m.agent_state_t] = {}  # states for the next round, come early
+        self.joined: dict[int, Cell] = {}  # restarted robots that asked to join -> their cell
         self.opened_at = now
         self.stopped = False
         self.unleased = False  # a decision waits for a lease
         self.next_summary = now
+        self.next_roll_call = now  # WAIT: re-send the snapshot, so members answer
+        self._snapshot_out: Output | None = None  # the snapshot this leader decided last, encoded
         self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0}
         self._begin_recovery(now, latest)
 
@@ -121,6 +125,7 @@ class ZoneLeader:
                 self.state.cells[r] = frozenset((c, *self.grid.neighbors(c)))
         self.tick = top
         self.phase = WAIT
+        self._seat_joiners()
         return [publish(self._ch("ROUND_DONE"), self._round_done())]
 
     # ----------------------------------------------------------- the round
@@ -156,9 +161,10 @@ class ZoneLeader:
         t.n_members = len(t.members)
         return t
 
-    def _round_done(self) -> m.round_done_t:
+    def _round_done(self, tick: int | None = None) -> m.round_done_t:
         d = m.round_done_t()
-        d.zone, d.leader_id, d.term, d.tick = self.zone, self.me, self.term, self.tick
+        d.zone, d.leader_id, d.term = self.zone, self.me, self.term
+        d.tick = self.tick if tick is None else tick
         return d
 
     def _decide(self, now: float) -> list[Output]:
@@ -243,7 +249,14 @@ class ZoneLeader:
         return out + self._try_open(now)
 
     def _try_open(self, now: float) -> list[Output]:
-        if self.phase != WAIT or not self._leased(now):
+        """Opening needs no lease (only deciding does): members keep talking to
+        their leader, and its summaries keep vouching for them, while it
+        waits for one."""
+        if self.phase != WAIT or self.stopped:
+            return []
+        paced = self.opened_at + self.cfg.round_ms
+        if now < paced and not self.state.cells:  # (members' moves pace the others, in step)
+            self.resend_at = min(self.resend_at, paced)  # on_timer tries again then
             return []
         # every neighbour not declared vacant must have finished this round: one
         # we know nothing of (a leader newly named, that missed an assignment)
@@ -293,10 +306,16 @@ class ZoneLeader:
     # ----------------------------------------------------------- inputs
     def handle(self, topic: str, msg, now: float) -> list[Output]:
         if topic == "ROUND_DONE":
-            if msg.zone != self.zone:
-                self.nbr_done[msg.zone] = max(self.nbr_done.get(msg.zone, -1), msg.tick)
-                return self._try_open(now)
-            return []
+            if msg.zone == self.zone:
+                return []
+            self.nbr_done[msg.zone] = max(self.nbr_done.get(msg.zone, -1), msg.tick)
+            out = self._try_open(now)
+            done = self.tick - 1 if self.phase in (COLLECT, EXECUTE) else -1
+            if msg.tick <= done and now >= self.answered.get(msg.zone, -1e18) + 4 * self.cfg.retransmit_ms:
+                # it waits (it re-sends) for a round we finished: our done was lost
+                self.answered[msg.zone] = now
+                out.append(publish(self._ch("ROUND_DONE"), self._round_done(done)))
+            return out
         if getattr(msg, "zone", self.zone) != self.zone:
             return []
         if topic == "DB_UPDATE":
@@ -307,6 +326,8 @@ class ZoneLeader:
             self.reports.setdefault(msg.job_id, msg.robot_id)
         elif topic == "STATE_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             self.state_acks.add(msg.robot_id)
+        elif topic == "TICK_ACK" and msg.term == self.term and self.phase == WAIT:
+            self.last_heard[msg.robot_id] = now  # an answer to the snapshot re-sent while waiting
         elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             if self.snapshot is not None and msg.digest == self.snapshot.digest:
                 self.acks[msg.robot_id] = msg
@@ -361,12 +382,31 @@ class ZoneLeader:
         return self._decide(now) if self._ready(now) else []
 
     def _on_join(self, j: m.join_request_t) -> list[Output]:
+        """A robot back from a restart: it stands at ``j.cell`` now, so that
+        cell is blocked (it counts as a silent member) until its first state
+        comes; then it gets the zone's snapshot to resume from."""
+        if self.grid.on_map(j.cell) and self.layout.in_band(self.zone, j.cell):
+            self.joined[j.robot_id] = j.cell
+            self._seat_joiners()
         if self.snapshot is None or self.phase == RECOVER:
             return []
         r = m.resync_response_t()
         r.robot_id, r.zone, r.leader_id, r.term, r.tick = j.robot_id, self.zone, self.me, self.term, self.snapshot.tick
         r.accepted, r.snapshot = True, self.snapshot
         return [publish(zone_channel(self.zone, "RESYNC"), r)]
+
+    def _seat_joiners(self) -> None:
+        if self.phase == RECOVER:
+            return  # the recovered state comes first (_end_recovery seats them)
+        z = self.state
+        for r, cell in sorted(self.joined.items()):
+            if r not in self.states:
+                z.declared.discard(r)
+                self.absent.pop(r, None)
+                z.cells[r] = frozenset((cell,))
+                if self.phase == COLLECT:
+                    self.expected.add(r)
+        self.joined = {}
 
     def on_lease(self, lease: m.lease_t, now: float) -> list[Output]:
         if lease.zone == self.zone and lease.leader_id == self.me and lease.leader_term == self.term:
@@ -411,9 +451,14 @@ class ZoneLeader:
             elif now >= self.deadline:  # no lease: wait for one (on_lease) or the next check
                 self.deadline = now + self.cfg.retransmit_ms
             self.unleased = self.phase == COLLECT and not self._leased(now)
-            if self.phase == COLLECT and now >= self.resend_at:  # to the silent ones only
-                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg(self.expected - set(self.states))))
-                self.resend_at = now + self.cfg.retransmit_ms
+            if self.phase == COLLECT and now >= self.resend_at:
+                silent = self.expected - set(self.states)
+                if silent or not self.unleased:  # to the silent ones only
+                    out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg(silent)))
+                    self.resend_at = now + self.cfg.retransmit_ms
+                else:  # waiting for a lease: hear every member now and then (summaries vouch for them)
+                    out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
+                    self.resend_at = now + self.cfg.confidence_ms / 4
         elif self.phase == EXECUTE:
             if now >= self.deadline:
                 out += self._complete(now, True)
@@ -429,6 +474,12 @@ class ZoneLeader:
             if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it
                 out.append(publish(self._ch("ROUND_DONE"), self._round_done()))
                 self.resend_at = now + 2 * self.cfg.retransmit_ms
+            if self.phase == WAIT and now >= self.next_roll_call:
+                # a long wait (a dead neighbour, no lease): members answer the
+                # snapshot with their ack, and the summaries keep vouching for them
+                self.next_roll_call = now + self.cfg.confidence_ms / 4
+                if self._snapshot_out is not None and self.snapshot.states:
+                    out.append(self._snapshot_out)
         if self.resend_at <= now:
             self.resend_at = now + self.cfg.retransmit_ms
         return out
@@ -437,8 +488,11 @@ class ZoneLeader:
         z = self.state
         s = m.zone_summary_t()
         s.zone, s.leader_id, s.term, s.tick = self.zone, self.me, self.term, self.tick
-        members = self.snapshot.states if self.snapshot is not None and self.snapshot.zone == self.zone else []
-        home = [st for st in members if self.layout.owner(st.cell) == self.zone]
+        members = {st.robot_id: st for st in self.snapshot.states} \
+            if self.snapshot is not None and self.snapshot.zone == self.zone else {}
+        if self.phase in (COLLECT, RECOVER):  # states of a round not decided yet (no lease, say) count too
+            members.update(self.states)
+        home = [members[r] for r in sorted(members) if self.layout.owner(members[r].cell) == self.zone]
         busy = {a.robot_id for a in z.assigned.values()}
         idle = sorted(st.robot_id for st in home if st.status == m.agent_state_t.IDLE and st.robot_id not in busy)
         s.population = len(home)

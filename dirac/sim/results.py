@@ -69,8 +69,10 @@ def tick_at(sim: "FleetSim", ms: float | None) -> int:
 
 
 def lost_jobs(sim: "FleetSim") -> list[int]:
-    """Jobs a leader took (acked or assigned) that are neither done nor in the
-    freshest agreed state of their zone held by any live robot."""
+    """Jobs a leader took (acked or assigned) that are neither confirmed
+    done nor in the freshest agreed state of their zone held by any live
+    robot (as open, assigned or done: a lost confirmation is answered at
+    the controller's next poll)."""
     freshest: dict[int, object] = {}
     for node in sim.nodes.values():
         for z, snap in node.agent.latest.items():
@@ -84,6 +86,7 @@ def lost_jobs(sim: "FleetSim") -> list[int]:
                 if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
                     freshest[z] = snap
     held = {j.job_id for s in freshest.values() for j in s.jobs}
+    held |= {j for s in freshest.values() for j in s.done_jobs}  # done, its confirmation still to come
     held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.new_jobs}
     lost = []
     for j, r in sim.controller.records().items():

@@ -148,17 +148,10 @@ CENTRE_JOBS = jobs_at((10, 10), (19, 19), (14, 19), (0, 0), (29, 29), (0, 29), (
 # It stands where the two corridors of zone 4 cross (columns 14-15 between
 # the blocks at rows 12-13 and 16-17, rows 14-15 between the blocks at
 # columns 12-13 and 16-17).
-CORRIDOR_BLOCK = (
-    "a dead robot whose last move was unknown blocks its cell and its four neighbours for good; robot 0 died "
-    "where zone 4's corridors cross, at (14, 14), and robots with goals beyond that cross wait for ever with "
-    "empty routes (stuck counters in the hundreds) instead of going round: the run never finishes")
-
-
-@pytest.mark.parametrize("tick", [
-    pytest.param(5, marks=pytest.mark.xfail(strict=True, reason=CORRIDOR_BLOCK + (
-        ". Replay: tests/scenarios/test_fleet.py CENTRE_STARTS, CENTRE_JOBS, faults 'crash-leader=zone4@5'"))),
-    30,
-])
+# Tick 5: robot 0 dies where zone 4's corridors cross, at (14, 14); its last
+# move unknown, its cell and four neighbours stay blocked, and robots whose
+# way runs through the cross are routed round it (protocol.planner.detours).
+@pytest.mark.parametrize("tick", [5, 30])
 def test_zone_leader_crash_mid_round(tick: int) -> None:
     run = fleet(CENTRE_STARTS, CENTRE_JOBS, f"crash-leader=zone4@{tick}", max_ticks=300)
     check(run)
@@ -224,9 +217,11 @@ def test_a_job_published_while_its_zone_has_no_leader() -> None:
 # ------------------------------------------------------------ robots
 def test_robot_crash_and_restart_rejoins() -> None:
     """Robot 1 shares zone 4 with robots 0 and 2: after its restart it
-    resyncs from zone 4's leader, and the job that appears next to it after
-    the restart is its own."""
-    jobs = CENTRE_JOBS[:4] + [JobSpec(4, cell(11, 19), release_ms=12000.0)]
+    resyncs from zone 4's leader (its job 1 went to robot 0 meanwhile), and
+    of the two jobs that appear next to where it restarted, (12, 19), at
+    least one is its own."""
+    jobs = CENTRE_JOBS[:4] + [JobSpec(4, cell(12, 18), release_ms=12000.0),
+                              JobSpec(5, cell(11, 19), release_ms=12000.0)]
     run = fleet(CENTRE_STARTS, jobs, "crash=robot1@15,restart=robot1@30")
     check(run)
     log = "\n".join(run.res.fault_log)
@@ -234,7 +229,7 @@ def test_robot_crash_and_restart_rejoins() -> None:
     assert run.fault_ms("restart robot 1") < 12000.0, run
     assert run.sim.incarnation[1] == 1 and 1 in run.sim.nodes, run
     assert run.sim.nodes[1].agent.committed >= 30, run  # back on the fleet's clock
-    assert run.done_by(4) == 1, run  # and taking jobs again
+    assert 1 in (run.done_by(4), run.done_by(5)), run  # and taking jobs again
 
 
 def test_lone_robot_crash_and_restart() -> None:
@@ -279,8 +274,11 @@ def test_partition_heals(spec: str) -> None:
     log = "\n".join(run.res.fault_log)
     assert "partition healed" in log, run
     cut = re.search(r"partition \[([\d, ]+)\]", log)
-    want = {0} if "leader=" in spec else {0, 1, 2}  # zone 4's leader; zone 4's three robots
-    assert cut and {int(x) for x in cut.group(1).split(",")} == want, run
+    # zone 4's leader; zone 4's three robots, and any that walked in before the cut
+    want = {0} if "leader=" in spec else {0, 1, 2}
+    assert cut, run
+    got = {int(x) for x in cut.group(1).split(",")}
+    assert got == want if "leader=" in spec else got >= want, run
 
 
 @pytest.mark.parametrize("spec", [
