@@ -53,11 +53,11 @@ class PlannerConfig:
     # soft one-way corridors: extra cost of a step against the flow (0: off)
     one_way: float = 2.0
     # extra cost of entering a cell where another robot will park (one-shot MAPF)
-    goal_penalty: float = 1.0
+    goal_penalty: float = 0.5
     # corridor swaps (pibt): back out ahead of a robot met head-on
     swap: bool = True
     # untie knots after this many stuck ticks (pibt; 0: never)
-    knot_after: int = 24
+    knot_after: int = 48
     # how many times the window of a knot that resists grows (one cell, one robot each)
     knot_grow: int = 1
     # one-shot MAPF: among equal waiting times, the robot farther from its goal first

@@ -48,7 +48,7 @@ class PibtResolver:
         distances: Distances,
         seed: int = 0,
         swap: bool = True,
-        knot_after: int = 24,
+        knot_after: int = 48,
         knot_grow: int = 1,
     ) -> None:
         self.nbr = grid.neighbor_table
