@@ -73,9 +73,11 @@ class Bookkeeping:
     def advance(self, states: Sequence[RobotState], tick: Tick) -> list[RobotState]:
         moves, evictions, routes = tick
         fields, best = self.fields, self.best
+        memo = fields.memo  # a plain dict read first: this loop runs for every robot every tick
         out = []
         for k, (s, m) in enumerate(zip(states, moves)):
-            d = fields(s.goal)[m]
+            field = memo.get(s.goal)
+            d = (field if field is not None else fields(s.goal))[m]
             if d < best[k]:
                 best[k], stuck = d, 0
             else:

@@ -138,14 +138,14 @@ class FieldMemo:
 
     def __init__(self, provider: Distances | Guidance, limit: int = 4096) -> None:
         self.provider, self.limit = provider, limit
-        self._memo: dict[Cell, Field] = {}
+        self.memo: dict[Cell, Field] = {}  # read-only for callers: memo.get(goal) before a call
 
     def __call__(self, goal: Cell) -> Field:
-        f = self._memo.get(goal)
+        f = self.memo.get(goal)
         if f is None:
-            if len(self._memo) >= self.limit:
-                self._memo.clear()
-            f = self._memo[goal] = self.provider.field(goal)
+            if len(self.memo) >= self.limit:
+                self.memo.clear()
+            f = self.memo[goal] = self.provider.field(goal)
         return f
 
 

@@ -96,7 +96,8 @@ class _Plan:
         self.members = members
         self.cells = [m.cell for m in members]
         self.goals = [target(m) for m in members]
-        self.dist = [r.fields(g) for g in self.goals]
+        memo, field = r.fields.memo, r.fields
+        self.dist = [memo.get(g) or field(g) for g in self.goals]
         seed = r.seed
         self.hash = [tie_hash(seed, tick, m.robot) for m in members]
         self.key = [priority(m) for m in members]
@@ -130,9 +131,12 @@ class _Plan:
     def untie(self, order: list[int]) -> None:
         """Commit routes around the highest stuck robot of the zone, if any."""
         zone, owner, m = self.zone, self.owner, self.members
+        after, routes = self.knot_after, self.routes
         for k in order:
             s = m[k]
-            attempt = 0 if self.routes[k] else _attempt(s.stuck, self.knot_after)
+            if s.stuck < after or s.stuck % after or routes[k]:
+                continue  # the common case, read without a call
+            attempt = _attempt(s.stuck, after)
             if attempt and owner[s.cell] == zone and s.cell != self.goals[k]:
                 allowed = lambda c: owner[c] == zone  # noqa: E731
                 routes = escalate(k, self.cells, self.dist, self.nbr, allowed, attempt, self.knot_grow)
