@@ -20,6 +20,11 @@ joint moves of the few robots around it:
   into cells that are empty at the start of the tick), so it has no swaps,
   no rings, and no following inside the knot.
 
+A knot that resists is tried again every ``knot_after`` stuck ticks in a
+window two cells wider with twice the budget (``escalate``): robots that must
+reorder in an aisle, round a loop of aisles or past a parked robot's pocket,
+need a window that holds the whole loop.
+
 The routes are committed: the robots carry them in their state and every
 zone gives them their next route cell before anyone else (see pibt.py), so
 the knot unties over the next ticks. Only cells the zone owns are used, so
@@ -259,22 +264,21 @@ def escalate(
     the stuck robot farther wins (ties: the first)."""
     if attempt <= grow + 1:
         a = attempt - 1
-        return untangle(center, cells, dist, (), nbr, allowed, radius=4 + a, cap=4 + a, max_nodes=2000 * (1 + a))
+        return untangle(
+            center, cells, dist, (), nbr, allowed, radius=4 + a, cap=4 + a, max_nodes=2000 * (1 + a)
+        )
     g = min(attempt - grow - 1, WIDEST)
     radius, budget = 4 + 2 * g, 2000 << g
     f, here = dist[center], cells[center]
+    floor = min(f[c] for c in window(here, nbr, allowed, radius))  # as far as the window goes
     best: dict[int, Route] = {}
     reach = f[here]
     for cap in sorted({4 + min(g, 2), 4 + 2 * min(g, 2)}):
-        routes = untangle(center, cells, dist, (), nbr, allowed, radius=radius, cap=cap, max_nodes=budget)
-        got = f[routes[center][-1]] if routes else reach
-        if got < reach:
-            best, reach = routes, got
-        if reach == f[_goal_cell(f, here, nbr, allowed, radius)]:
-            break  # as far as the window goes
+        routes = untangle(
+            center, cells, dist, (), nbr, allowed, radius=radius, cap=cap, max_nodes=budget
+        )
+        if center in routes and f[routes[center][-1]] < reach:
+            best, reach = routes, f[routes[center][-1]]
+        if reach == floor:
+            break
     return best
-
-
-def _goal_cell(f: Sequence[int], here: Cell, nbr: Sequence[tuple[Cell, ...]], allowed: Callable[[Cell], bool], radius: int) -> Cell:
-    """The window cell nearest the goal (ties: the lowest cell)."""
-    return min(window(here, nbr, allowed, radius), key=lambda c: (f[c], c))
