@@ -300,3 +300,15 @@ def test_make_resolver_rejects_negative_penalties() -> None:
 def test_planner_config_is_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         PlannerConfig().resolver = "force"  # type: ignore[misc]
+
+
+def test_lifelong_config_keeps_knots_swaps_and_goal_penalty_off() -> None:
+    """The fleet runs lifelong(): one-shot tuning (knots, swaps, goal
+    penalty) must not reach it."""
+    c = PlannerConfig.lifelong()
+    assert (c.swap, c.knot_after, c.goal_penalty, c.one_way) == (False, 0, 0.0, 5.0)
+
+
+def test_one_shot_defaults_are_the_benchmarked_ones() -> None:
+    c = PlannerConfig()
+    assert (c.swap, c.knot_after, c.knot_grow, c.goal_penalty, c.one_way) == (True, 48, 1, 0.5, 2.0)
