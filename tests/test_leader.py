@@ -98,6 +98,19 @@ def test_a_zone_with_nobody_in_it_opens_rounds_no_faster_than_robots_step():
     assert ldr.phase == COLLECT and ldr.tick == 1
 
 
+def test_after_a_round_where_every_member_waited_the_next_is_paced_too():
+    ldr = started_leader()
+    t0 = ldr.opened_at
+    ldr.handle("DB_UPDATE", state(1, 9, 0), t0)
+    (sn,) = msgs(ldr.on_timer(t0 + CFG.join_wait_ms), "SNAPSHOT")
+    a = ack(1, 0, sn.digest, 9)
+    a.result = m.tick_ack_t.WAITED  # a wait ends at once: rounds would race
+    ldr.handle("TICK_ACK", a, t0 + 20)
+    assert ldr.phase == WAIT
+    ldr.on_timer(t0 + CFG.round_ms)
+    assert ldr.phase == COLLECT and ldr.tick == 1
+
+
 def test_no_decision_without_a_lease():
     ldr = started_leader()
     ldr.handle("DB_UPDATE", state(1, 9, 0), 305.0)  # before joiners had their time
@@ -221,6 +234,27 @@ def test_a_joining_robot_blocks_its_cell_until_it_reports():
     out += ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms)  # robot 3 says nothing this round
     (sn,) = msgs(out, "SNAPSHOT")
     assert (3, 10) in list(zip(sn.dead, sn.dead_cells))
+
+
+def test_a_move_that_failed_blocks_the_cell_until_a_robot_stands_there():
+    """Something the zone never heard of (a robot that died unseen) stands
+    in the cell robot 1 was granted: it is blocked from the next round on."""
+    ldr = started_leader()
+    t0 = ldr.opened_at
+    ldr.handle("DB_UPDATE", state(1, 9, 0), t0)
+    (sn,) = msgs(ldr.on_timer(t0 + CFG.join_wait_ms), "SNAPSHOT")
+    a = ack(1, 0, sn.digest, 9)
+    a.result, a.blocked_cell = m.tick_ack_t.FAILED, 10
+    ldr.handle("TICK_ACK", a, t0 + 20)
+    ldr.on_timer(t0 + CFG.round_ms)
+    out = ldr.handle("DB_UPDATE", state(1, 9, 1), ldr.opened_at)
+    (sn,) = msgs(out + ldr.on_timer(ldr.opened_at + CFG.join_wait_ms), "SNAPSHOT")
+    assert 10 in list(sn.dead_cells)
+    ldr.handle("TICK_ACK", ack(1, 1, sn.digest, 9), ldr.opened_at + 20)
+    ldr.on_timer(ldr.opened_at + CFG.round_ms)
+    out = ldr.handle("DB_UPDATE", state(1, 10, 2), ldr.opened_at)  # it stands there now
+    (sn,) = msgs(out + ldr.on_timer(ldr.opened_at + CFG.join_wait_ms), "SNAPSHOT")
+    assert 10 not in list(sn.dead_cells)
 
 
 def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():

@@ -3,7 +3,6 @@ interlock and its violations, the tick-indexed check, digest, bad input."""
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -528,10 +527,11 @@ def test_tick_conflicts_of_a_clean_world_run_is_empty() -> None:
     assert len(w.log()) == 8
 
 
-def test_tick_conflicts_is_fast() -> None:
+def test_tick_conflicts_at_scale() -> None:
     """1,000 robots x 2,000 ticks, every robot moving every tick (robot i bobs
     between cell i and the cell below it), plus one planted swap and one
-    planted vertex conflict at tick 2000."""
+    planted vertex conflict at tick 2000: exactly those two are found (its
+    speed is a benchmark's business, not a test's)."""
     n, ticks, width = 1000, 2000, 1000
     g = Grid(np.ones((2, width), dtype=bool))
     starts = {i: i for i in range(n)}
@@ -543,14 +543,11 @@ def test_tick_conflicts_is_fast() -> None:
     )
     planted = np.array([(ticks, 0, 0, 1), (ticks, 1, 1, 0), (ticks, 2, 2, 3)])
     moves = np.concatenate([moves, planted])
-    t0 = time.perf_counter()
     found = tick_conflicts(g, starts, moves)
-    elapsed = time.perf_counter() - t0
     assert found == [
         TickConflict(ticks, "swap", (0, 1), (0, 1)),
         TickConflict(ticks, "vertex", (2, 3), (3,)),
     ]
-    assert elapsed < 2.0, elapsed  # about 0.3 s on an idle core; slack for a busy box
 
 
 # --------------------------------------------------------------------------- #

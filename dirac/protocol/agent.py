@@ -277,6 +277,7 @@ class Agent:
                 a = m.tick_ack_t()
                 a.robot_id, a.zone, a.term, a.tick, a.digest, a.cell = self.robot, z, s.term, tick, s.digest, cell
                 a.result = m.tick_ack_t.MOVED if moved else (m.tick_ack_t.WAITED if ok else m.tick_ack_t.FAILED)
+                a.blocked_cell = mv.cell if not ok and mv.cell != cell else -1
                 self.last_acks[z] = a
                 out.append(publish(zone_channel(z, "TICK_ACK"), a))
         self._reset_round()

@@ -16,8 +16,9 @@ class ProtocolConfig:
     exec_timeout_ms: float = 1500.0  # execute phase: unacked members after this
     retransmit_ms: float = 15.0  # tick / snapshot re-sent while a phase waits
     dead_after: int = 3  # rounds absent in a row -> declared dead
-    # a zone with no member opens rounds at most this often (the robots' step
-    # time); with no led neighbour either it would race the clock ahead
+    # after a round in which nobody moved (waits end at once) a zone opens the
+    # next no sooner than this (the robots' step time): with no led neighbour
+    # it would race the fleet's clock ahead
     round_ms: float = 100.0
     join_wait_ms: float = 10.0  # leader: a round stays open this long for joiners
     tick_wait_ms: float = 60.0  # agent: wait this long for every zone's tick

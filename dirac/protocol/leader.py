@@ -68,6 +68,7 @@ class ZoneLeader:
         self.snapshot: m.zone_snapshot_t | None = latest
         self._early: dict[int, m.agent_state_t] = {}  # states for the next round, come early
         self.joined: dict[int, Cell] = {}  # restarted robots that asked to join -> their cell
+        self.still = True  # nobody moved in the last round: the next opens round_ms after it
         self.opened_at = now
         self.stopped = False
         self.unleased = False  # a decision waits for a lease
@@ -236,6 +237,7 @@ class ZoneLeader:
                 z.cells[r] = frozenset((s.cell,))
         if timed_out:
             self.stats["timeouts"] += 1
+        self.still = not any(a.result == m.tick_ack_t.MOVED for a in self.acks.values())
         for r in [r for r, cells in z.cells.items()
                   if r not in z.declared and not any(self.layout.in_band(self.zone, c) for c in cells)]:
             del z.cells[r]  # left the zone
@@ -255,7 +257,7 @@ class ZoneLeader:
         if self.phase != WAIT or self.stopped:
             return []
         paced = self.opened_at + self.cfg.round_ms
-        if now < paced and not self.state.cells:  # (members' moves pace the others, in step)
+        if now < paced and self.still:  # (moves take a step: they pace the other rounds, in step)
             self.resend_at = min(self.resend_at, paced)  # on_timer tries again then
             return []
         # every neighbour not declared vacant must have finished this round: one
@@ -331,6 +333,8 @@ class ZoneLeader:
         elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             if self.snapshot is not None and msg.digest == self.snapshot.digest:
                 self.acks[msg.robot_id] = msg
+                if msg.result == m.tick_ack_t.FAILED:
+                    self._obstacle(msg.blocked_cell)
                 self.last_heard[msg.robot_id] = now
                 if all(s.robot_id in self.acks for s in self.snapshot.states):
                     return self._complete(now, False)
@@ -364,6 +368,7 @@ class ZoneLeader:
                 self.expected.discard(s.robot_id)
                 return self._decide(now) if self._ready(now) else []
             return []
+        self._clear_obstacle(s.cell)  # a robot stands there: whatever blocked it is gone
         if s.robot_id in self.state.declared:  # back from the dead: its report is the truth
             self.state.declared.discard(s.robot_id)
             self.absent.pop(s.robot_id, None)
@@ -395,11 +400,31 @@ class ZoneLeader:
         r.accepted, r.snapshot = True, self.snapshot
         return [publish(zone_channel(self.zone, "RESYNC"), r)]
 
+    def _obstacle(self, cell: Cell) -> None:
+        """A granted move failed: something the zone does not know of (a
+        robot that died where no live one saw it) stands in ``cell``. It is
+        blocked like a dead robot, under its own key, until a robot reports
+        standing there."""
+        if not (self.grid.on_map(cell) and self.layout.in_band(self.zone, cell)):
+            return
+        z = self.state
+        if any(cell in cells for r, cells in z.cells.items() if r >= 0 and len(cells) == 1):
+            return  # a robot it knows of: nothing new
+        z.cells[obstacle_key(cell)] = frozenset((cell,))
+        z.declared.add(obstacle_key(cell))
+
+    def _clear_obstacle(self, cell: Cell) -> None:
+        key = obstacle_key(cell)
+        if key in self.state.cells:
+            del self.state.cells[key]
+            self.state.declared.discard(key)
+
     def _seat_joiners(self) -> None:
         if self.phase == RECOVER:
             return  # the recovered state comes first (_end_recovery seats them)
         z = self.state
         for r, cell in sorted(self.joined.items()):
+            self._clear_obstacle(cell)  # it was the obstacle
             if r not in self.states:
                 z.declared.discard(r)
                 self.absent.pop(r, None)
@@ -510,6 +535,11 @@ class ZoneLeader:
         s.leader_dist4 = zone.centroid_dist4(*self.grid.coord(self.my_cell()))
         s.stamp = int(now)
         return s
+
+
+def obstacle_key(cell: Cell) -> int:
+    """The key of an unknown obstacle in a zone's blocked cells (robot ids are >= 0)."""
+    return -2 - cell
 
 
 def latest_members(s: m.zone_snapshot_t | None) -> list[int]:
