@@ -18,6 +18,7 @@ BENCHMARKS: tuple[str, ...] = (
     "lifelong_bench",
     "fleet_bench",
     "scale_bench",
+    "sweep_bench",  # 10,000 seeds: ~2 h on 2 cores (--quick: 500)
 )
 
 
