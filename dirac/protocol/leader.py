@@ -28,6 +28,7 @@ from .io import Output, Persist, publish
 from .jobs import assign
 from .migration import migration_targets
 from .snapshot import Blocked
+from .summary import zone_summary
 from .zone_state import ZoneState, assignment
 from .wire import zone_channel
 
@@ -333,8 +334,9 @@ class ZoneLeader:
         elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             if self.snapshot is not None and msg.digest == self.snapshot.digest:
                 self.acks[msg.robot_id] = msg
-                if msg.result == m.tick_ack_t.FAILED:
-                    self._obstacle(msg.blocked_cell)
+                if msg.result == m.tick_ack_t.FAILED and self.grid.on_map(msg.blocked_cell) \
+                        and self.layout.in_band(self.zone, msg.blocked_cell):
+                    self.state.block_obstacle(msg.blocked_cell)
                 self.last_heard[msg.robot_id] = now
                 if all(s.robot_id in self.acks for s in self.snapshot.states):
                     return self._complete(now, False)
@@ -368,7 +370,7 @@ class ZoneLeader:
                 self.expected.discard(s.robot_id)
                 return self._decide(now) if self._ready(now) else []
             return []
-        self._clear_obstacle(s.cell)  # a robot stands there: whatever blocked it is gone
+        self.state.clear_obstacle(s.cell)  # a robot stands there: whatever blocked it is gone
         if s.robot_id in self.state.declared:  # back from the dead: its report is the truth
             self.state.declared.discard(s.robot_id)
             self.absent.pop(s.robot_id, None)
@@ -400,31 +402,12 @@ class ZoneLeader:
         r.accepted, r.snapshot = True, self.snapshot
         return [publish(zone_channel(self.zone, "RESYNC"), r)]
 
-    def _obstacle(self, cell: Cell) -> None:
-        """A granted move failed: something the zone does not know of (a
-        robot that died where no live one saw it) stands in ``cell``. It is
-        blocked like a dead robot, under its own key, until a robot reports
-        standing there."""
-        if not (self.grid.on_map(cell) and self.layout.in_band(self.zone, cell)):
-            return
-        z = self.state
-        if any(cell in cells for r, cells in z.cells.items() if r >= 0 and len(cells) == 1):
-            return  # a robot it knows of: nothing new
-        z.cells[obstacle_key(cell)] = frozenset((cell,))
-        z.declared.add(obstacle_key(cell))
-
-    def _clear_obstacle(self, cell: Cell) -> None:
-        key = obstacle_key(cell)
-        if key in self.state.cells:
-            del self.state.cells[key]
-            self.state.declared.discard(key)
-
     def _seat_joiners(self) -> None:
         if self.phase == RECOVER:
             return  # the recovered state comes first (_end_recovery seats them)
         z = self.state
         for r, cell in sorted(self.joined.items()):
-            self._clear_obstacle(cell)  # it was the obstacle
+            z.clear_obstacle(cell)  # it was the obstacle
             if r not in self.states:
                 z.declared.discard(r)
                 self.absent.pop(r, None)
@@ -461,7 +444,7 @@ class ZoneLeader:
             return []
         out: list[Output] = []
         if now >= self.next_summary:
-            out.append(publish("DIRAC_ZONE_SUMMARY", self._summary(now)))
+            out.append(publish("DIRAC_ZONE_SUMMARY", zone_summary(self, now, self.phase in (COLLECT, RECOVER))))
             self.next_summary = now + self.cfg.summary_ms
         if self.phase == RECOVER:
             if now >= self.deadline:
@@ -508,38 +491,6 @@ class ZoneLeader:
         if self.resend_at <= now:
             self.resend_at = now + self.cfg.retransmit_ms
         return out
-
-    def _summary(self, now: float) -> m.zone_summary_t:
-        z = self.state
-        s = m.zone_summary_t()
-        s.zone, s.leader_id, s.term, s.tick = self.zone, self.me, self.term, self.tick
-        members = {st.robot_id: st for st in self.snapshot.states} \
-            if self.snapshot is not None and self.snapshot.zone == self.zone else {}
-        if self.phase in (COLLECT, RECOVER):  # states of a round not decided yet (no lease, say) count too
-            members.update(self.states)
-        home = [members[r] for r in sorted(members) if self.layout.owner(members[r].cell) == self.zone]
-        busy = {a.robot_id for a in z.assigned.values()}
-        idle = sorted(st.robot_id for st in home if st.status == m.agent_state_t.IDLE and st.robot_id not in busy)
-        s.population = len(home)
-        # only robots heard lately: a leader cut off must not vouch for members it lost
-        s.home_robots = sorted(st.robot_id for st in home
-                               if now - self.last_heard.get(st.robot_id, -1e18) <= self.cfg.confidence_ms)
-        s.n_home = len(s.home_robots)
-        s.idle, s.idle_robots, s.n_idle = len(idle), idle, len(idle)
-        s.open_jobs = sum(1 for j in z.pool if j not in z.assigned)
-        s.assigned_jobs = sum(1 for j in z.assigned if j >= 0)
-        s.migrating = sum(1 for j in z.assigned if j < 0)
-        zone = self.layout.zones[self.zone]
-        best = min(((zone.centroid_dist4(*self.grid.coord(st.cell)), st.robot_id) for st in home), default=None)
-        s.candidate_id, s.candidate_dist4 = (best[1], best[0]) if best else (-1, -1)
-        s.leader_dist4 = zone.centroid_dist4(*self.grid.coord(self.my_cell()))
-        s.stamp = int(now)
-        return s
-
-
-def obstacle_key(cell: Cell) -> int:
-    """The key of an unknown obstacle in a zone's blocked cells (robot ids are >= 0)."""
-    return -2 - cell
 
 
 def latest_members(s: m.zone_snapshot_t | None) -> list[int]:

@@ -25,6 +25,11 @@ def assignment(zone: int, term: int, tick: int, job_id: int, robot: int, cell: C
     return a
 
 
+def obstacle_key(cell: Cell) -> int:
+    """The key of an unknown obstacle among a zone's blocked cells (robot ids are >= 0)."""
+    return -2 - cell
+
+
 @dataclass
 class ZoneState:
     """What a leader carries from round to round (all of it in the snapshot)."""
@@ -49,6 +54,22 @@ class ZoneState:
             z.cells[r] = z.cells.get(r, frozenset()) | {c} if r not in z.members else z.cells[r]
         z.declared = set(s.declared)
         return z
+
+    def block_obstacle(self, cell: Cell) -> None:
+        """A granted move into ``cell`` failed: something the zone does not
+        know of (a robot that died where no live one saw it) stands there.
+        It is blocked like a dead robot, under its own key, until a robot
+        reports standing there (``clear_obstacle``)."""
+        if any(cell in cells for r, cells in self.cells.items() if r >= 0 and len(cells) == 1):
+            return  # a robot it knows of: nothing new
+        self.cells[obstacle_key(cell)] = frozenset((cell,))
+        self.declared.add(obstacle_key(cell))
+
+    def clear_obstacle(self, cell: Cell) -> None:
+        key = obstacle_key(cell)
+        if key in self.cells:
+            del self.cells[key]
+            self.declared.discard(key)
 
     def settle_reports(self, reports: Mapping[int, int], tick: int) -> list[tuple[int, int, Cell]]:
         """Done reports from the robots that hold the jobs: (job, robot, cell) completed."""

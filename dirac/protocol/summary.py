@@ -1,0 +1,42 @@
+"""The summary a zone leader sends the super-leader (``DIRAC_ZONE_SUMMARY``):
+its population, idle robots and open jobs (for balancing), the robots it
+heard lately (the super-leader's majority) and its best leader candidate."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import dirac_msgs as m
+
+if TYPE_CHECKING:
+    from .leader import ZoneLeader
+
+
+def zone_summary(ldr: "ZoneLeader", now: float, undecided: bool) -> m.zone_summary_t:
+    """``undecided``: the leader holds states of a round it has not decided
+    yet (waiting for a lease, say); their robots count too."""
+    z = ldr.state
+    s = m.zone_summary_t()
+    s.zone, s.leader_id, s.term, s.tick = ldr.zone, ldr.me, ldr.term, ldr.tick
+    members = {st.robot_id: st for st in ldr.snapshot.states} \
+        if ldr.snapshot is not None and ldr.snapshot.zone == ldr.zone else {}
+    if undecided:
+        members.update(ldr.states)
+    home = [members[r] for r in sorted(members) if ldr.layout.owner(members[r].cell) == ldr.zone]
+    busy = {a.robot_id for a in z.assigned.values()}
+    idle = sorted(st.robot_id for st in home if st.status == m.agent_state_t.IDLE and st.robot_id not in busy)
+    s.population = len(home)
+    # only robots heard lately: a leader cut off must not vouch for members it lost
+    s.home_robots = sorted(st.robot_id for st in home
+                           if now - ldr.last_heard.get(st.robot_id, -1e18) <= ldr.cfg.confidence_ms)
+    s.n_home = len(s.home_robots)
+    s.idle, s.idle_robots, s.n_idle = len(idle), idle, len(idle)
+    s.open_jobs = sum(1 for j in z.pool if j not in z.assigned)
+    s.assigned_jobs = sum(1 for j in z.assigned if j >= 0)
+    s.migrating = sum(1 for j in z.assigned if j < 0)
+    zone = ldr.layout.zones[ldr.zone]
+    best = min(((zone.centroid_dist4(*ldr.grid.coord(st.cell)), st.robot_id) for st in home), default=None)
+    s.candidate_id, s.candidate_dist4 = (best[1], best[0]) if best else (-1, -1)
+    s.leader_dist4 = zone.centroid_dist4(*ldr.grid.coord(ldr.my_cell()))
+    s.stamp = int(now)
+    return s

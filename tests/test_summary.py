@@ -1,0 +1,22 @@
+"""A zone leader's summary to the super-leader (dirac/protocol/summary.py)."""
+import dirac_msgs as m
+
+from dirac.protocol.summary import zone_summary
+from test_leader import CFG, GRID, run_round, started_leader, state
+
+
+def test_counts_home_robots_and_vouches_only_for_those_heard_lately():
+    ldr = started_leader()
+    run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0, status=m.agent_state_t.ON_JOB)])
+    now = ldr.opened_at
+    s = zone_summary(ldr, now, undecided=False)
+    assert (s.zone, s.population, list(s.home_robots), s.idle) == (0, 2, [1, 2], 1)
+    later = zone_summary(ldr, now + CFG.confidence_ms + 100, undecided=False)
+    assert list(later.home_robots) == [] and later.population == 2  # silent: not vouched for
+
+
+def test_states_of_a_round_not_decided_yet_count():
+    ldr = started_leader()
+    ldr.handle("DB_UPDATE", state(3, GRID.cell(2, 2), 0), ldr.opened_at)
+    assert list(zone_summary(ldr, ldr.opened_at, undecided=True).home_robots) == [3]
+    assert list(zone_summary(ldr, ldr.opened_at, undecided=False).home_robots) == []
