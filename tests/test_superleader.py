@@ -171,6 +171,22 @@ def test_lease_only_with_a_majority_of_distinct_robots():
     assert not sl.confident(t + CFG.confidence_ms + 1)  # heard from nobody since
 
 
+def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
+    """Cut off while its zone went on under another leader (since lost with
+    the old super-leader): leased, it would run those rounds again."""
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    sl.elected_at = -1e9
+    for zone, tick in ((1, 40), (4, 23)):  # zone 1 is zone 4's neighbour
+        s = summary(zone, zone + 10, 50, t, pop=6)
+        s.tick = tick
+        sl.leaders[zone] = (zone + 10, 50)
+        out = sl.on_summary(s, t)
+    assert msgs(out, "LEASE") == []
+    (a,) = msgs(out, "DIRAC_LEADER")
+    assert (a.zone, a.leader_id) == (4, 14) and a.leader_term > 50 and a.tick >= 40
+
+
 def test_hysteresis_before_handing_leadership_over():
     sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
     sl.leaders[4] = (7, 99)

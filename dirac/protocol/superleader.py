@@ -40,6 +40,7 @@ from .io import Output, publish
 from .wire import zone_channel
 
 VACANT = -1
+STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
 
 class Vote(NamedTuple):
@@ -204,6 +205,12 @@ class SuperLeader:
             self.better[s.zone] = 0
         if now < self.grace_until or not self.confident(now) or self.better[s.zone] >= self.cfg.hysteresis:
             return []
+        ahead = [self.last_tick[n] for n in self.layout.neighbours(s.zone) if n in self.last_tick]
+        if ahead and s.tick < max(ahead) - STALE_TICKS:
+            # a leader cut off while its zone went on under another (since
+            # lost, with the old super-leader): it would run those rounds
+            # again. No lease: it is named afresh, a new term on the clock
+            return [self._name(s.zone, s.leader_id, now)]
         lease = m.lease_t()
         lease.super_term, lease.super_leader_id, lease.zone = self.term, self.me, s.zone
         lease.leader_id, lease.leader_term, lease.stamp = s.leader_id, s.term, s.stamp
