@@ -160,3 +160,12 @@ def test_a_restarted_robot_asks_again_until_its_zone_answers():
     r.snapshot = snapshot_of([], 5)
     a.on_resync(r, CFG.report_ms + 1)
     assert pub(a.on_timer(3 * CFG.report_ms), "JOIN") == []
+
+
+def test_a_robot_ahead_of_its_jobs_zone_still_reports_the_job_done():
+    """Its other zone is always a tick ahead, so it answers this zone's
+    ticks as late: the report must go out there too, or nobody confirms it."""
+    a = agent(cell=9)
+    a.goal, a.job_id, a.status, a.reporting, a.committed = 9, 11, m.agent_state_t.ON_JOB, 11, 5
+    out = a.on_tick(tick(5), 100.0)  # tick 5 < k = 6: late
+    assert [r.job_id for r in pub(out, "JOB_REPORT")] == [11] and pub(out, "DB_UPDATE")

@@ -15,8 +15,11 @@ def test_counts_home_robots_and_vouches_only_for_those_heard_lately():
     assert list(later.home_robots) == [] and later.population == 2  # silent: not vouched for
 
 
-def test_states_of_a_round_not_decided_yet_count():
+def test_a_robot_heard_but_not_listed_is_vouched_for_and_undecided_states_count():
+    """A robot one tick ahead through its other zone is static here, never
+    listed in a snapshot: heard lately, standing in the zone, it counts."""
     ldr = started_leader()
-    ldr.handle("DB_UPDATE", state(3, GRID.cell(2, 2), 0), ldr.opened_at)
-    assert list(zone_summary(ldr, ldr.opened_at, undecided=True).home_robots) == [3]
-    assert list(zone_summary(ldr, ldr.opened_at, undecided=False).home_robots) == []
+    ldr.handle("DB_UPDATE", state(3, GRID.cell(2, 2), 0, committed=0), ldr.opened_at)  # static: ahead
+    s = zone_summary(ldr, ldr.opened_at, undecided=False)
+    assert list(s.home_robots) == [3] and s.population == 0
+    assert zone_summary(ldr, ldr.opened_at, undecided=True).population == 1

@@ -136,7 +136,9 @@ class Agent:
         if self.moving is not None:
             return []  # answered after the move, from the next tick's retransmission
         if t.tick < self.k:  # a new leader recovering, or late: tell it where we are
-            out = [publish(zone_channel(t.zone, "DB_UPDATE"), self._state(t.zone, t.tick, t.term))]
+            # (and what we finished: a zone always a tick behind our other zone
+            # would otherwise never hear of the job done on its cell)
+            out = self._report(t) + [publish(zone_channel(t.zone, "DB_UPDATE"), self._state(t.zone, t.tick, t.term))]
             mine = self.latest.get(t.zone)
             if mine is not None and mine.tick >= t.tick:
                 r = m.resync_response_t()
@@ -175,11 +177,7 @@ class Agent:
         """Bids and a job report first: the state may be the last one the
         leader waits for, and it decides on arrival."""
         z = t.zone
-        out: list[Output] = []
-        if self.reporting is not None and self.layout.owner(self.goal) == z:
-            d = m.job_done_t()
-            d.job_id, d.robot_id, d.zone, d.term, d.tick, d.cell = self.reporting, self.robot, z, -1, t.tick, self.cell
-            out.append(publish(zone_channel(z, "JOB_REPORT"), d))
+        out = self._report(t)
         snap = self.latest.get(z)
         if self.status == S.IDLE and self.reporting is None and snap is not None:
             taken = {a.job_id for a in snap.assignments}
@@ -190,6 +188,14 @@ class Agent:
                 out.append(publish(zone_channel(z, "JOB_BID"), b))
         out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, t.tick, t.term)))
         return out
+
+    def _report(self, t: m.tick_t) -> list[Output]:
+        """The job reached, to its zone, until the zone's snapshot confirms it."""
+        if self.reporting is None or self.layout.owner(self.goal) != t.zone:
+            return []
+        d = m.job_done_t()
+        d.job_id, d.robot_id, d.zone, d.term, d.tick, d.cell = self.reporting, self.robot, t.zone, -1, t.tick, self.cell
+        return [publish(zone_channel(t.zone, "JOB_REPORT"), d)]
 
     def _state(self, zone: int, tick: int, term: int) -> m.agent_state_t:
         s = self.planning_state()

@@ -60,6 +60,7 @@ class ZoneLeader:
         self.answered: dict[int, float] = {}  # neighbour -> when we last re-sent it our round done
         self.absent: dict[int, int] = {}
         self.last_heard: dict[int, float] = {}  # robot -> when its state or ack last came
+        self.last_cell: dict[int, Cell] = {}  # robot -> the cell its latest state gave
         self.newest: dict[int, int] = {}  # robot -> tick of its latest state
         self.new_jobs: dict[int, m.job_t] = {}
         self.to_ack: list[int] = []  # jobs in the current snapshot, acked when it commits
@@ -331,6 +332,7 @@ class ZoneLeader:
             self.state_acks.add(msg.robot_id)
         elif topic == "TICK_ACK" and msg.term == self.term and self.phase == WAIT:
             self.last_heard[msg.robot_id] = now  # an answer to the snapshot re-sent while waiting
+            self.last_cell[msg.robot_id] = msg.cell
         elif topic == "TICK_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             if self.snapshot is not None and msg.digest == self.snapshot.digest:
                 self.acks[msg.robot_id] = msg
@@ -338,6 +340,7 @@ class ZoneLeader:
                         and self.layout.in_band(self.zone, msg.blocked_cell):
                     self.state.block_obstacle(msg.blocked_cell)
                 self.last_heard[msg.robot_id] = now
+                self.last_cell[msg.robot_id] = msg.cell
                 if all(s.robot_id in self.acks for s in self.snapshot.states):
                     return self._complete(now, False)
         elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
@@ -358,6 +361,7 @@ class ZoneLeader:
         if s.term != self.term:
             return []
         self.last_heard[s.robot_id] = now
+        self.last_cell[s.robot_id] = s.cell
         if s.tick < self.newest.get(s.robot_id, -1):
             return []  # overtaken by a later state of the same robot
         self.newest[s.robot_id] = s.tick

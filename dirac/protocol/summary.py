@@ -26,9 +26,11 @@ def zone_summary(ldr: "ZoneLeader", now: float, undecided: bool) -> m.zone_summa
     busy = {a.robot_id for a in z.assigned.values()}
     idle = sorted(st.robot_id for st in home if st.status == m.agent_state_t.IDLE and st.robot_id not in busy)
     s.population = len(home)
-    # only robots heard lately: a leader cut off must not vouch for members it lost
-    s.home_robots = sorted(st.robot_id for st in home
-                           if now - ldr.last_heard.get(st.robot_id, -1e18) <= ldr.cfg.confidence_ms)
+    # robots standing in the zone that it heard lately, listed in its rounds
+    # or not (one always a tick ahead through its other zone is never listed):
+    # a leader cut off must not vouch for robots it lost
+    s.home_robots = sorted(r for r, t in ldr.last_heard.items() if now - t <= ldr.cfg.confidence_ms
+                           and r in ldr.last_cell and ldr.layout.owner(ldr.last_cell[r]) == ldr.zone)
     s.n_home = len(s.home_robots)
     s.idle, s.idle_robots, s.n_idle = len(idle), idle, len(idle)
     s.open_jobs = sum(1 for j in z.pool if j not in z.assigned)
