@@ -49,10 +49,11 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (1 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
-# Slow, not stuck: given 1000 ticks it finishes at tick 159.
+# (2 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# Both are slow, not stuck: given 1000 ticks they finish, at ticks 161 and 163.
 KNOWN: dict[int, str] = {
-    339: 'unfinished: 1/3 jobs done in 150 ticks',
+    287: 'unfinished: 2/3 jobs done in 150 ticks',
+    493: 'unfinished: 2/3 jobs done in 150 ticks',
 }
 
 

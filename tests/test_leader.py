@@ -220,6 +220,22 @@ def test_a_neighbour_not_declared_vacant_is_waited_for(vacant, opens):
     assert (ldr.phase, ldr.tick) == ((COLLECT, 1) if opens else (WAIT, 0))
 
 
+def test_a_robot_heard_too_late_for_a_round_is_expected_in_the_next():
+    """Its state came after the decision (lost or slow first states): it
+    stands in the band, so the next round waits for it and blocks its cell."""
+    ldr = started_leader()
+    t0 = ldr.opened_at
+    ldr.handle("DB_UPDATE", state(1, 9, 0), t0)
+    (sn,) = msgs(ldr.on_timer(t0 + CFG.join_wait_ms), "SNAPSHOT")
+    assert [s.robot_id for s in sn.states] == [1]
+    ldr.handle("DB_UPDATE", state(4, 17, 0), t0 + CFG.join_wait_ms + 1)  # robot 4, never heard of
+    ldr.handle("TICK_ACK", ack(1, 0, sn.digest, 9), t0 + 20)
+    assert ldr.phase == COLLECT and 4 in ldr.expected
+    out = ldr.handle("DB_UPDATE", state(1, 9, 1), ldr.opened_at)
+    (sn,) = msgs(out + ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms), "SNAPSHOT")  # robot 4 silent
+    assert (4, 17) in list(zip(sn.dead, sn.dead_cells))
+
+
 def test_a_joining_robot_blocks_its_cell_until_it_reports():
     """A restarted robot stands where it stands: the next round treats it as
     a silent member (its cell blocked) even if the zone forgot it."""

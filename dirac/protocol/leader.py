@@ -385,6 +385,11 @@ class ZoneLeader:
         if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
             self._early[s.robot_id] = s
             return []
+        if s.tick == self.tick and self.phase in (EXECUTE, WAIT) and s.robot_id not in self.state.cells:
+            # a robot it had not heard of, too late for this round: it stands
+            # in the band, so the next round expects it (and blocks its cell)
+            self.state.cells[s.robot_id] = frozenset((s.cell,))
+            return []
         if self.phase != COLLECT or s.tick != self.tick:
             return []
         if s.robot_id not in self.expected and not self.layout.in_band(self.zone, s.cell):

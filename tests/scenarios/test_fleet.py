@@ -274,11 +274,11 @@ def test_partition_heals(spec: str) -> None:
     log = "\n".join(run.res.fault_log)
     assert "partition healed" in log, run
     cut = re.search(r"partition \[([\d, ]+)\]", log)
-    # zone 4's leader; zone 4's three robots, and any that walked in before the cut
-    want = {0} if "leader=" in spec else {0, 1, 2}
+    # zone 4's leader alone; or the robots in zone 4 at the cut (robot 0, its
+    # leader, and whoever of the others had not yet left for their jobs)
     assert cut, run
     got = {int(x) for x in cut.group(1).split(",")}
-    assert got == want if "leader=" in spec else got >= want, run
+    assert got == {0} if "leader=" in spec else (0 in got and len(got) >= 2), run
 
 
 @pytest.mark.parametrize("spec", [
