@@ -233,6 +233,21 @@ def _looks_numeric(text: str) -> bool:
 # --------------------------------------------------------------------------- #
 
 
+def exception_line(exc: BaseException) -> str:
+    """The last line of an exception's report: what a record keeps of a crash."""
+    import traceback
+
+    return traceback.format_exception_only(type(exc), exc)[-1].strip()
+
+
+def report_exception(exc: BaseException) -> str:
+    """Print the traceback of the exception being handled on stderr; its last line."""
+    import traceback
+
+    traceback.print_exc(file=sys.stderr)
+    return exception_line(exc)
+
+
 def warn(message: str, stream: TextIO | None = None) -> None:
     print(f"note: {message}", file=stream or sys.stderr, flush=True)
 

@@ -30,7 +30,6 @@ import argparse
 import math
 import sys
 import time
-import traceback
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -38,6 +37,7 @@ from typing import Any
 
 import numpy as np
 from common import (
+    report_exception,
     DEFAULT_OUT,
     Progress,
     fmt,
@@ -224,8 +224,7 @@ def run_one(sc: Scenario, robots: int, jobs: int, seed: int) -> Record:
         rec.violations = {k: s[k] for k in SAFETY if s.get(k)}
         rec.status = "unsafe" if rec.violations else "ok"
     except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
-        rec.error = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        traceback.print_exc(file=sys.stderr)
+        rec.error = report_exception(exc)
     return rec
 
 

@@ -29,7 +29,6 @@ import random
 import statistics
 import sys
 import time
-import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -37,6 +36,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from common import (
+    report_exception,
     pick,
     DEFAULT_DATA, DEFAULT_OUT, BarPanel, LinePanel, Progress, fmt, fmt_time, markdown_table,
     run_meta, warn, write_json, write_png, write_text,
@@ -397,8 +397,7 @@ def run_one(problem: LorrProblem, row: Row, name: str, options: Mapping[str, Any
         rec.status = "valid" if report.ok and rec.recount_ok else "invalid"
         del result
     except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
-        rec.error = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        traceback.print_exc(file=sys.stderr)
+        rec.error = report_exception(exc)
     return rec
 
 

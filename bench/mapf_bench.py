@@ -20,12 +20,12 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from common import (
+    exception_line,
     pick,
     DEFAULT_DATA, DEFAULT_OUT, BarPanel, PeerKey, PeerTable, Progress, fmt, fmt_time,
     format_ranges, load_peers, markdown_table, mean, parse_ranges, peer_data_checks,
@@ -213,7 +213,7 @@ def run_one(inst: Instance, config: str, options: Mapping[str, Any], seed: int, 
     try:
         result, wall = run_solver(inst.grid, inst.starts, inst.goals, options, seed, max_steps)
     except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
-        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        last = exception_line(exc)
         return Record(config, inst.row.map, inst.row.agents, inst.scen, seed, max_steps, "error", error=last)
     return judge(inst, config, result, wall, seed, max_steps)
 

@@ -37,7 +37,6 @@ import math
 import resource
 import sys
 import time
-import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -45,6 +44,7 @@ from typing import Any
 
 import numpy as np
 from common import (
+    report_exception,
     DEFAULT_DATA,
     DEFAULT_OUT,
     BarPanel,
@@ -238,8 +238,7 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
         rec.status = "unsafe" if rec.violations else "ok"
         del sim, res
     except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
-        rec.error = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        traceback.print_exc(file=sys.stderr)
+        rec.error = report_exception(exc)
     rec.peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return rec
 
