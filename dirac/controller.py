@@ -229,6 +229,7 @@ class JobController:
         msg.cell = s.job.cell
         msg.priority = s.job.priority
         msg.attempt = s.attempts
+        msg.held = 1 if s.held else 0
         s.attempts += 1
         s.last_sent_ms = now
         return publish(JOBS, msg)

@@ -289,3 +289,29 @@ def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():
     new.on_timer(1000.0 + 2 * CFG.state_timeout_ms)
     assert new.tick == 0 and sorted(new.state.pool) == [7]
     assert new.state.cells[1] == frozenset((9, *GRID.neighbors(9)))  # silent in recovery: anywhere near
+
+
+@pytest.mark.parametrize("term, tick", [(TERM - 1, 0), (TERM, -1), (TERM, 7)])
+def test_a_robot_never_heard_whose_state_misfits_the_round_is_expected_and_blocked(term, tick):
+    """Its state is of another term or tick (a joiner's first word; its
+    states of this round lost): it stands in the band all the same, so the
+    zone must not plan into its cell (sweep seed 9511: a collision at tick 5)."""
+    ldr = started_leader()
+    t0 = ldr.opened_at
+    ldr.handle("DB_UPDATE", state(1, 9, 0), t0)
+    stray = state(3, 11, tick)
+    stray.term = term
+    ldr.handle("DB_UPDATE", stray, t0 + 1)
+    assert 3 in ldr.expected
+    out = ldr.on_timer(t0 + CFG.state_timeout_ms)  # robot 3 stays silent
+    (sn,) = msgs(out, "SNAPSHOT")
+    assert [s.robot_id for s in sn.states] == [1]
+    assert list(zip(sn.dead, sn.dead_cells)) == [(3, 11)]
+
+
+def test_a_stray_state_from_outside_the_band_seats_nobody():
+    ldr = started_leader()
+    far = state(3, GRID.cell(0, 7), 0)
+    far.term = TERM - 1
+    ldr.handle("DB_UPDATE", far, ldr.opened_at)
+    assert 3 not in ldr.expected and 3 not in ldr.state.cells

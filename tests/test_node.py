@@ -8,7 +8,7 @@ from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Persist, Publish, Subscribe, Unsubscribe
 from dirac.protocol.jobs import path_cost
 from dirac.protocol.node import Node
-from dirac.protocol.superleader import Vote
+from dirac.protocol.superleader import VACANT, Vote
 from dirac.protocol.planner import ZonePlanner
 from dirac.world.distance import Distances
 from dirac.world.grid import Grid
@@ -74,3 +74,35 @@ def test_the_vote_is_persisted_before_it_is_sent():
     back.start(2100.0)
     r.candidate_id = 2
     assert back.handle("DIRAC_SUPER_VOTE_REQUEST", r.encode(), 2100.0) == []
+
+
+def named(n, zone, term, now, super_term=1):
+    a = m.leader_assignment_t()
+    a.super_term, a.zone, a.leader_id, a.leader_term = super_term, zone, n.robot, term
+    return n.handle("DIRAC_LEADER", a.encode(), now)
+
+
+def test_named_again_it_leads_on_from_its_own_last_snapshot():
+    """A robot leading a zone it is not in (no member's snapshot of it) and
+    named afresh keeps that zone's agreed state: its jobs, its rounds."""
+    n = node(robot=1, cell=9)  # in zone 0, leads zone 1 from afar
+    n.start(0.0)
+    vacant = m.leader_assignment_t()
+    vacant.super_term, vacant.zone, vacant.leader_id, vacant.leader_term = 1, 0, VACANT, 10
+    n.handle("DIRAC_LEADER", vacant.encode(), 0.5)  # no neighbour to wait for
+    named(n, 1, 10, 1.0)
+    ldr = n.leading[1]
+    lease = m.lease_t()
+    lease.zone, lease.leader_id, lease.leader_term, lease.super_term = 1, 1, 10, 1
+    now = 1.0
+    while ldr.tick < 3 and now < 5000.0:  # an empty zone: rounds decide at once
+        lease.stamp = int(now)
+        n.handle("DIRAC_LEASE", lease.encode(), now)
+        n.on_timer(now)
+        now += 10.0
+    last = ldr.snapshot
+    assert last is not None and last.zone == 1 and last.tick >= 2
+    named(n, 1, 11, now)
+    again = n.leading[1]
+    assert again is not ldr and again.term == 11
+    assert again.snapshot is last

@@ -37,6 +37,9 @@ class ProtocolConfig:
     # jobs
     bids_per_zone: int = 4  # an idle member bids for this many jobs per zone
     done_keep: int = 400  # ticks a completed job id is remembered by its zone
+    # ticks a dead-declared robot's job stays its own after the round that last
+    # heard it: longer than the partitions to ride out, shorter than a job's worth
+    job_lease: int = 40
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -205,8 +205,9 @@ class ZoneLeader:
     def _update_jobs(self, listed: dict[int, m.agent_state_t], now: float) -> list[Output]:
         z, k = self.state, self.tick
         self.confirm = z.settle_reports(self.reports, k)
-        z.drop_ended(listed, k, lambda c: self.layout.in_band(self.zone, c))
-        self.to_ack = z.hold(self.new_jobs)
+        z.drop_ended(listed, k, lambda c: self.layout.in_band(self.zone, c), self.cfg.job_lease)
+        self.to_ack = z.hold(self.new_jobs, self.zone, self.term, k)
+        z.adopt(listed, self.zone, self.term, k)
         self.new_jobs = {}
         idle = z.idle(listed, lambda c: self.layout.owner(c) == self.zone)
         for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
@@ -359,6 +360,7 @@ class ZoneLeader:
 
     def _on_state(self, s: m.agent_state_t, now: float) -> list[Output]:
         if s.term != self.term:
+            self._seat_unknown(s)
             return []
         self.last_heard[s.robot_id] = now
         self.last_cell[s.robot_id] = s.cell
@@ -385,17 +387,25 @@ class ZoneLeader:
         if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
             self._early[s.robot_id] = s
             return []
-        if s.tick == self.tick and self.phase in (EXECUTE, WAIT) and s.robot_id not in self.state.cells:
-            # a robot it had not heard of, too late for this round: it stands
-            # in the band, so the next round expects it (and blocks its cell)
-            self.state.cells[s.robot_id] = frozenset((s.cell,))
-            return []
         if self.phase != COLLECT or s.tick != self.tick:
+            self._seat_unknown(s)
             return []
         if s.robot_id not in self.expected and not self.layout.in_band(self.zone, s.cell):
             return []
         self.states[s.robot_id] = s
         return self._decide(now) if self._ready(now) else []
+
+    def _seat_unknown(self, s: m.agent_state_t) -> None:
+        """A robot the zone has not heard of, whose state does not fit the
+        round (too late, another tick or term): it stands in the band all the
+        same, so from now on it is expected, and its cell blocked while silent."""
+        z = self.state
+        if s.robot_id in z.cells or s.robot_id in self.states or self.phase == RECOVER \
+                or not self.layout.in_band(self.zone, s.cell):
+            return
+        z.cells[s.robot_id] = frozenset((s.cell,))
+        if self.phase == COLLECT:
+            self.expected.add(s.robot_id)
 
     def _on_join(self, j: m.join_request_t) -> list[Output]:
         """A robot back from a restart: it stands at ``j.cell`` now, so that

@@ -202,9 +202,13 @@ class Node:
         self.vacant.discard(a.zone)
         self.leaders[a.zone] = (a.leader_id, a.leader_term)
         if a.leader_id == self.robot:
+            start = self.agent.latest.get(a.zone)
+            own = self.handover.get(a.zone)  # its own last snapshot, when it led the zone before
+            if own is not None and newer(own[0], start):
+                start = own[0]
             self.leading[a.zone] = ZoneLeader(
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
-                self.agent.latest.get(a.zone), max(self.agent.committed, a.tick), now, lambda: self.agent.cell,
+                start, max(self.agent.committed, a.tick), now, lambda: self.agent.cell,
                 vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
             )
             self.handover.pop(a.zone, None)

@@ -25,6 +25,9 @@ def assignment(zone: int, term: int, tick: int, job_id: int, robot: int, cell: C
     return a
 
 
+NO_HOLDER = -1  # an assignment with no known robot: a held job quarantined for the job lease
+
+
 def obstacle_key(cell: Cell) -> int:
     """The key of an unknown obstacle among a zone's blocked cells (robot ids are >= 0)."""
     return -2 - cell
@@ -83,24 +86,54 @@ class ZoneState:
                 done.append((job_id, robot, a.cell))
         return done
 
-    def drop_ended(self, listed: Mapping[int, m.agent_state_t], tick: int, in_band: InZone) -> None:
-        """Assignments of dead robots go back to the pool; a migration ends
-        when its robot leaves the zone's band or stops migrating."""
+    def drop_ended(self, listed: Mapping[int, m.agent_state_t], tick: int, in_band: InZone,
+                   lease: int) -> None:
+        """A job's assignment is a lease its holder renews by being listed
+        (its tick is the last round that heard the holder): a holder declared
+        dead keeps its job until ``lease`` ticks after that, so a robot only
+        cut off — its side stops — finds its job still its own when the
+        partition heals, and is not given to a second robot. A migration ends
+        when its robot dies, leaves the zone's band or stops migrating."""
         for job_id, a in list(self.assigned.items()):
-            gone = a.robot_id in self.declared
-            if job_id < 0:
-                s = listed.get(a.robot_id)
-                gone = gone or a.robot_id not in self.cells or (s is not None and (
-                    not in_band(s.cell) or (s.status != m.agent_state_t.MIGRATING and tick > a.tick + 1)))
-            if gone:
+            if job_id >= 0:
+                if a.robot_id in listed and a.tick < tick and a.robot_id != NO_HOLDER:
+                    self.assigned[job_id] = assignment(a.zone, a.term, tick, job_id, a.robot_id, a.cell,
+                                                       a.priority, a.cost)
+                elif (a.robot_id in self.declared or a.robot_id == NO_HOLDER) and tick - a.tick >= lease:
+                    del self.assigned[job_id]
+                continue
+            s = listed.get(a.robot_id)
+            if a.robot_id in self.declared or a.robot_id not in self.cells or (s is not None and (
+                    not in_band(s.cell) or (s.status != m.agent_state_t.MIGRATING and tick > a.tick + 1))):
                 del self.assigned[job_id]
 
-    def hold(self, new_jobs: Mapping[int, m.job_t]) -> list[int]:
-        """New jobs into the pool (never a done one twice); the ids to ack."""
+    def hold(self, new_jobs: Mapping[int, m.job_t], zone: int, term: int, tick: int) -> list[int]:
+        """New jobs into the pool (never a done one twice); the ids to ack.
+        A job some leader accepted before (``held``) that this zone does not
+        know was in a state this zone lost: it may be a cut-off robot's, so it
+        is given to nobody (NO_HOLDER) for the job lease, unless its holder
+        turns up (``adopt``)."""
         for job_id, job in sorted(new_jobs.items()):
             if job_id not in self.done and job_id not in self.pool:
                 self.pool[job_id] = job
+                if job.held:
+                    self.assigned[job_id] = assignment(zone, term, tick, job_id, NO_HOLDER, job.cell,
+                                                       job.priority, 0)
         return sorted(new_jobs)
+
+    def adopt(self, listed: Mapping[int, m.agent_state_t], zone: int, term: int, tick: int) -> None:
+        """A listed robot on a job of the pool that nobody holds is its holder
+        (it took it under a state this zone lost), if it holds nothing else here."""
+        busy = {a.robot_id for a in self.assigned.values()}
+        for r, s in sorted(listed.items()):
+            j = s.job_id
+            if s.status != m.agent_state_t.ON_JOB or j not in self.pool or r in busy:
+                continue
+            a = self.assigned.get(j)
+            if a is None or a.robot_id == NO_HOLDER:
+                job = self.pool[j]
+                self.assigned[j] = assignment(zone, term, tick, j, r, job.cell, job.priority, 0)
+                busy.add(r)
 
     def idle(self, listed: Mapping[int, m.agent_state_t], home: InZone) -> set[int]:
         """Listed home members that are idle and hold no assignment."""

@@ -261,12 +261,6 @@ def test_permanent_crash_the_others_finish() -> None:
 # ------------------------------------------------------------ partitions
 # Zone 4's leader cut off (robot 0, at (14, 14)), then the whole of zone 4
 # (robots 0, 1, 2): the rest go on, and after the heal everything is done.
-REASSIGNED = (
-    "the new leader of zone 4 gives a job held by a robot of the cut-off side (alive, only unreachable, "
-    "declared dead after its absent rounds) to another robot: the job is done once, but assigned to two "
-    "robots. Replay: tests/scenarios/test_fleet.py CENTRE_STARTS, CENTRE_JOBS, faults '{}'")
-
-
 @pytest.mark.parametrize("spec", ["partition=leader=zone4@10-25", "partition=zone4@15-45"])
 def test_partition_heals(spec: str) -> None:
     run = fleet(CENTRE_STARTS, CENTRE_JOBS, spec)
@@ -281,11 +275,10 @@ def test_partition_heals(spec: str) -> None:
     assert got == {0} if "leader=" in spec else (0 in got and len(got) >= 2), run
 
 
-@pytest.mark.parametrize("spec", [
-    pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=REASSIGNED.format(s)))
-    for s in ("partition=leader=zone4@10-25", "partition=zone4@15-45")
-])
+@pytest.mark.parametrize("spec", ["partition=leader=zone4@10-25", "partition=zone4@15-45"])
 def test_partition_assigns_each_job_once(spec: str) -> None:
+    """The cut-off side holds its jobs: declared dead by the other side, but
+    within its job lease, so nobody else is given them before the heal."""
     check(fleet(CENTRE_STARTS, CENTRE_JOBS, spec), once=True)
 
 
@@ -293,9 +286,8 @@ def test_partition_of_a_minority_of_robots() -> None:
     check(random_fleet(5, 6, "partition=robot0+robot1@10-40", seed=8))
 
 
-@pytest.mark.xfail(strict=True, reason=REASSIGNED.replace("zone 4", "its zone").format(
-    "random_fleet(5, 6, seed=8), faults 'partition=robot0+robot1@10-40' (job 4: robots 0 then 2)"))
 def test_partition_of_a_minority_of_robots_assigns_each_job_once() -> None:
+    # job 4 was robot 0's, then robot 2's, before the job lease
     check(random_fleet(5, 6, "partition=robot0+robot1@10-40", seed=8), once=True)
 
 
