@@ -2,6 +2,7 @@
 acks, stale leaders ignored, jobs taken and reported, restart resync."""
 import dirac_msgs as m
 import numpy as np
+import pytest
 
 from dirac.protocol import snapshot as snap
 from dirac.protocol.agent import Agent
@@ -76,6 +77,39 @@ def test_waits_for_every_zone_it_belongs_to_then_acts_without_a_late_one():
     assert any(isinstance(o, Move) for o in a.on_timer(CFG.tick_wait_ms))
     late = a.on_tick(tick(0, zone=1, leader=8), CFG.tick_wait_ms + 1)
     assert not any(isinstance(o, Move) for o in late)
+
+
+@pytest.mark.parametrize("home_tick_comes", [True, False])
+def test_waits_a_round_longer_for_its_home_zone_while_that_zone_is_alive(home_tick_comes):
+    """Zone 1's tick comes first; the home zone (0, owner of its cell) was
+    heard lately: it waits tick_wait_ms + round_ms for it, so that it is
+    planned where it stands (sweep seed 3020: stuck a cell from its job)."""
+    a = agent(cell=GRID.cell(2, 3))  # zones 0 and 1; zone 0 owns column 3
+    assert a.layout.owner(a.cell) == 0
+    a.on_tick(tick(0, zone=0), 0.0)  # round 0: it answers both zones
+    a.on_tick(tick(0, zone=1, leader=8), 0.0)
+    out = a.on_snapshot(snapshot_of([a._state(0, 0, T)], 0), 1.0)
+    out += a.on_snapshot(snapshot_of([a._state(1, 0, T)], 0, zone=1, leader=8), 1.0)
+    (mv,) = [o for o in out if isinstance(o, Move)]
+    a.on_move_done(0, mv.cell, True, 5.0)
+    t0 = 100.0  # round 1: zone 1 first
+    (st,) = pub(a.on_tick(tick(1, zone=1, leader=8), t0), "DB_UPDATE")
+    a.on_snapshot(snapshot_of([st], 1, zone=1, leader=8), t0 + 2)
+    assert not any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms))
+    if home_tick_comes:  # answered, and planned there too
+        out = a.on_tick(tick(1, zone=0), t0 + CFG.tick_wait_ms + 20)
+        assert pub(out, "DB_UPDATE") and not any(isinstance(o, Move) for o in out)
+    else:  # it waits no longer than that
+        assert not any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms + CFG.round_ms - 1))
+        assert any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms + CFG.round_ms))
+
+
+def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
+    a = agent(cell=GRID.cell(2, 3))
+    t0 = CFG.leader_timeout_ms + 1  # zone 0 never heard
+    (st,) = pub(a.on_tick(tick(0, zone=1, leader=8), t0), "DB_UPDATE")
+    a.on_snapshot(snapshot_of([st], 0, zone=1, leader=8), t0 + 2)
+    assert any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms))
 
 
 def test_rounds_it_missed_count_as_waits():

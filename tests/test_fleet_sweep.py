@@ -49,16 +49,8 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (5 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
-# All are slow, not stuck: given 1000 ticks they finish, at ticks 151, 151,
-# 150, 185 and 180 (the job lease keeps a dead-declared robot's job 40 ticks).
-KNOWN: dict[int, str] = {
-    106: 'unfinished: 2/3 jobs done in 150 ticks',
-    266: 'unfinished: 2/3 jobs done in 150 ticks',
-    272: 'unfinished: 2/3 jobs done in 150 ticks',
-    287: 'unfinished: 0/3 jobs done in 150 ticks',
-    319: 'unfinished: 2/3 jobs done in 150 ticks',
-}
+# (0 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+KNOWN: dict[int, str] = {}
 
 
 def plan(seed: int) -> FaultPlan:

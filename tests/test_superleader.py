@@ -1,6 +1,7 @@
 """Super-leader elections, its majority, zone-leader elections, balancing
 (dirac/protocol/superleader.py)."""
 import dirac_msgs as m
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from dirac.protocol.config import ProtocolConfig
@@ -185,6 +186,31 @@ def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
     assert msgs(out, "LEASE") == []
     (a,) = msgs(out, "DIRAC_LEADER")
     assert (a.zone, a.leader_id) == (4, 14) and a.leader_term > 50 and a.tick >= 40
+
+
+@pytest.mark.parametrize("own, nbrs, floor", [
+    (None, (24, 20), 25),  # never heard of: past the neighbour furthest on
+    (30, (24,), 31),  # its own last round (it may have finished one more)
+    (20, (24, 22), 24),  # known: on its neighbours' clock, not past it
+    (None, (), -1),  # nothing known: from the start
+])
+def test_a_new_leader_starts_past_every_round_its_zone_may_have_run(own, nbrs, floor):
+    """A zone opens round k+1 only once its neighbours finished round k, so
+    under a leader this super-leader (not the first) never heard of it ran at
+    most one round past its neighbours' (sweep seed 6686: round 25 of zone 1
+    run twice)."""
+    sl = SuperLeader(0, 2, 10, LAYOUT, CFG, 0.0)
+    if own is not None:
+        sl.last_tick[4] = own
+    for zone, tick in zip((1, 3), nbrs):  # zone 4's neighbours
+        sl.last_tick[zone] = tick
+    assert sl._assignment(4, 7, 99).tick == floor
+
+
+def test_the_first_super_leader_names_leaders_on_the_neighbours_clock():
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)  # nobody led before it
+    sl.last_tick[1] = 24
+    assert sl._assignment(4, 7, 99).tick == 24
 
 
 def test_hysteresis_before_handing_leadership_over():

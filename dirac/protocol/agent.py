@@ -239,7 +239,7 @@ class Agent:
     def _maybe_act(self, now: float) -> list[Output]:
         if self.moving is not None or not self.sent or any(z not in self.snaps for z in self.sent):
             return []
-        waited = self.first_tick_at is not None and now >= self.first_tick_at + self.cfg.tick_wait_ms
+        waited = self.first_tick_at is not None and now >= self.first_tick_at + self._tick_wait()
         if not waited and any(z not in self.sent for z in self.memberships()):
             return []
         return self._act()
@@ -339,8 +339,21 @@ class Agent:
     def next_deadline(self) -> float:
         t = min(self.next_report, self.next_join if self.joining else float("inf"), self._keepalive_due())
         if self.first_tick_at is not None and self.moving is None and all(z in self.snaps for z in self.sent):
-            t = min(t, self.first_tick_at + self.cfg.tick_wait_ms)
+            t = min(t, self.first_tick_at + self._tick_wait())
         return t
+
+    def _tick_wait(self) -> float:
+        """How long a round waits for every zone's tick: a round longer for
+        its home zone (the owner of its cell) while that zone is alive. Paced
+        a round behind another of its zones (rounds where nobody moved open
+        round_ms apart), its tick would always come too late, and the robot,
+        static there, would never be planned where it stands (sweep seed
+        3020: stuck for ever a cell from its job)."""
+        home = self.layout.owner(self.cell)
+        if home in self.sent or self.first_tick_at is None or \
+                self.first_tick_at - self.heard.get(home, -1e18) >= self.cfg.leader_timeout_ms:
+            return self.cfg.tick_wait_ms
+        return self.cfg.tick_wait_ms + self.cfg.round_ms
 
     def on_timer(self, now: float) -> list[Output]:
         out = self._maybe_act(now)

@@ -40,6 +40,7 @@ from .io import Output, publish
 from .wire import zone_channel
 
 VACANT = -1
+FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
 STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
 
@@ -259,10 +260,17 @@ class SuperLeader:
         a.super_term, a.super_leader_id, a.zone, a.leader_id, a.leader_term = self.term, self.me, zone, leader, term
         a.previous_leader_id = self.previous.get(zone, VACANT)
         # past its old leader's last round (it may have finished one more),
-        # and on its neighbours' clock: a zone this super-leader never heard
-        # of (led before a failover, or vacant since) runs no round number again
+        # and on its neighbours' clock. After a failover, a zone this
+        # super-leader never heard of (cut off with a leader it does not
+        # know) may have run one round past its neighbours (it opens k+1 once
+        # they finished k): it starts past that (sweep seed 6686: round 25
+        # run twice). Not otherwise: a zone a round ahead of its neighbours
+        # stays so, and robots in both are out of step.
         nbrs = [self.last_tick[n] for n in self.layout.neighbours(zone) if n in self.last_tick]
-        a.tick = max([self.last_tick.get(zone, -2) + 1, *nbrs])
+        own = self.last_tick.get(zone)
+        if own is None and self.term > FIRST_TERM:
+            nbrs = [t + 1 for t in nbrs]
+        a.tick = max([-1 if own is None else own + 1, *nbrs])
         return a
 
     def _elect(self, now: float) -> list[Output]:

@@ -155,9 +155,13 @@ CENTRE_JOBS = jobs_at((10, 10), (19, 19), (14, 19), (0, 0), (29, 29), (0, 29), (
 def test_zone_leader_crash_mid_round(tick: int) -> None:
     run = fleet(CENTRE_STARTS, CENTRE_JOBS, f"crash-leader=zone4@{tick}", max_ticks=300)
     check(run)
-    assert "crash robot 0 (leader of zone4)" in "\n".join(run.res.fault_log), run
+    crash = re.search(r"crash robot (\d+) \(leader of zone4\)", "\n".join(run.res.fault_log))
+    assert crash, run
+    # robot 0 leads zone 4 from the start; by tick 30 it may have handed over
+    # (another member nearer the centroid for `hysteresis` summaries)
+    assert tick > 5 or crash.group(1) == "0", run
     assert run.s["leader_changes"] >= 1, run
-    assert run.sim.crashed == {0}, run
+    assert run.sim.crashed == {int(crash.group(1))}, run
 
 
 def test_zone_leader_crash_and_restart() -> None:
