@@ -2,6 +2,8 @@
 the job lease, the quarantine of held jobs a zone does not know, adoption."""
 import dirac_msgs as m
 import pytest
+from hypothesis import settings, strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
 from dirac.protocol.zone_state import NO_HOLDER, ZoneState, assignment
 
@@ -107,3 +109,73 @@ def test_adoption_only_of_jobs_in_the_pool():
     z = ZoneState()
     z.adopt({2: member(2, S.ON_JOB, 9)}, ZONE, TERM, 5)
     assert z.assigned == {}
+
+
+# ------------------------------------------------------------ stateful
+class JobLease(RuleBasedStateMachine):
+    """A zone's job bookkeeping round after round, as a leader runs it
+    (reports settled, ended assignments dropped, holders adopted, idle robots
+    assigned), with any robot silent, declared dead, back or claiming any job
+    in any round: a job never passes from a robot to another before that
+    robot was declared dead and its lease ran out, never to one robot twice
+    over, and is never lost."""
+
+    ROBOTS = range(4)
+
+    def __init__(self):
+        super().__init__()
+        self.z, self.tick = ZoneState(), 0
+        self.published: set[int] = set()
+        self.heard: dict[int, int] = {}  # robot -> last tick it was listed
+        self.since: dict[int, int] = {}  # quarantined job -> tick it was quarantined
+
+    @rule(job_id=st.integers(0, 5), held=st.booleans())
+    def publish(self, job_id, held):
+        self.published.add(job_id)
+        before = set(self.z.pool)
+        self.z.hold({job_id: job(job_id, int(held))}, ZONE, TERM, self.tick)
+        if held and job_id not in before and job_id not in self.z.done:
+            self.since[job_id] = self.tick
+
+    @rule(listed=st.sets(st.sampled_from(ROBOTS)), declare=st.sets(st.sampled_from(ROBOTS)),
+          claims=st.dictionaries(st.sampled_from(ROBOTS), st.integers(0, 5)),
+          reports=st.dictionaries(st.integers(0, 5), st.sampled_from(ROBOTS)))
+    def round(self, listed, declare, claims, reports):
+        self.tick += 1
+        z, k = self.z, self.tick
+        z.declared = (z.declared | declare) - listed
+        for r in listed:
+            z.cells[r] = frozenset((10 + r,))
+        states = {r: member(r, S.ON_JOB, claims[r]) if r in claims else member(r) for r in listed}
+        before = {j: a.robot_id for j, a in z.assigned.items()}
+        done_before = set(z.done)
+        z.settle_reports(reports, k)
+        z.drop_ended(states, k, in_band, LEASE)
+        z.adopt(states, ZONE, TERM, k)
+        idle = sorted(z.idle(states, in_band))
+        open_jobs = sorted(j for j in z.pool if j not in z.assigned)
+        for j, r in zip(open_jobs, idle):
+            z.assigned[j] = assignment(ZONE, TERM, k, j, r, JOB_CELL, 0, 1)
+        for j, a in z.assigned.items():
+            old = before.get(j)
+            if old is not None and old != a.robot_id:
+                if old == NO_HOLDER:  # its holder turned up, or the quarantine ran out
+                    assert claims.get(a.robot_id) == j or k - self.since[j] >= LEASE, (j, old, a.robot_id)
+                else:
+                    assert old in z.declared and k - self.heard.get(old, -1) > LEASE - 1, (j, old, a.robot_id)
+        assert done_before <= set(z.done)
+        for r in listed:
+            self.heard[r] = k
+
+    @invariant()
+    def each_job_open_assigned_or_done_once(self):
+        z = self.z
+        assert not set(z.pool) & set(z.done)
+        assert set(z.assigned) <= set(z.pool)
+        assert set(z.pool) | set(z.done) == self.published  # none lost
+        holders = [a.robot_id for a in z.assigned.values() if a.robot_id != NO_HOLDER]
+        assert len(holders) == len(set(holders))  # one job per robot
+
+
+TestJobLease = JobLease.TestCase
+TestJobLease.settings = settings(max_examples=150, stateful_step_count=40, deadline=None)
