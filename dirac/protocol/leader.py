@@ -25,11 +25,10 @@ from ..world.zones import ZoneLayout
 from . import snapshot as snap_mod
 from .config import ProtocolConfig
 from .io import Output, Persist, publish
-from .jobs import assign
-from .migration import migration_targets
 from .snapshot import Blocked
 from .summary import zone_summary
-from .zone_state import ZoneState, assignment
+from .zone_jobs import ZoneJobs
+from .zone_state import ZoneState
 from .wire import zone_channel
 
 COLLECT, EXECUTE, WAIT, RECOVER = "collect", "execute", "wait", "recover"
@@ -62,11 +61,7 @@ class ZoneLeader:
         self.last_heard: dict[int, float] = {}  # robot -> when its state or ack last came
         self.last_cell: dict[int, Cell] = {}  # robot -> the cell its latest state gave
         self.newest: dict[int, int] = {}  # robot -> tick of its latest state
-        self.new_jobs: dict[int, m.job_t] = {}
-        self.to_ack: list[int] = []  # jobs in the current snapshot, acked when it commits
-        self.confirm: list[tuple[int, int, Cell]] = []  # (job, robot, cell) done in the current snapshot
-        self.mandates: dict[int, m.migration_mandate_t] = {}
-        self.mandates_done: set[int] = set()
+        self.jobs = ZoneJobs(zone, me, term, grid, layout, config)
         self.snapshot: m.zone_snapshot_t | None = latest
         self._early: dict[int, m.agent_state_t] = {}  # states for the next round, come early
         self.joined: dict[int, Cell] = {}  # restarted robots that asked to join -> their cell
@@ -137,7 +132,8 @@ class ZoneLeader:
         self.phase = COLLECT
         self.expected = {r for r, cells in self.state.cells.items()
                          if r not in self.state.declared and any(self.layout.in_band(self.zone, c) for c in cells)}
-        self.states, self.bids, self.reports = self.early_states(), {}, {}
+        self.states = self.early_states()
+        self.jobs.new_round()
         self.acks: dict[int, m.tick_ack_t] = {}
         self.deadline = now + self.cfg.state_timeout_ms
         self.opened_at = now
@@ -185,7 +181,7 @@ class ZoneLeader:
             blocked += [Blocked(r, c) for c in z.cells.get(r, ())]
         for r in listed:
             self.absent.pop(r, None)
-        out = self._update_jobs(listed, now)
+        out = self.jobs.step(z, listed, k)
         self.snapshot = snap_mod.build(
             self.zone, self.me, self.term, k, listed.values(), z.pool.values(), z.assigned.values(),
             blocked, z.declared, [(j, r, t) for j, (r, t) in z.done.items() if t >= k - self.cfg.done_keep],
@@ -200,31 +196,6 @@ class ZoneLeader:
         out += [Persist(f"zone/{self.zone}", self.snapshot), self._snapshot_out]  # written, then sent
         if not listed:  # nobody to wait for
             out += self._complete(now, False)
-        return out
-
-    def _update_jobs(self, listed: dict[int, m.agent_state_t], now: float) -> list[Output]:
-        z, k = self.state, self.tick
-        self.confirm = z.settle_reports(self.reports, k)
-        z.drop_ended(listed, k, lambda c: self.layout.in_band(self.zone, c), self.cfg.job_lease)
-        self.to_ack = z.hold(self.new_jobs, self.zone, self.term, k)
-        z.adopt(listed, self.zone, self.term, k)
-        self.new_jobs = {}
-        idle = z.idle(listed, lambda c: self.layout.owner(c) == self.zone)
-        for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
-            moves = migration_targets(self.grid, self.layout, mandate.to_zone,
-                                      {r: listed[r].cell for r in idle}, mandate.count)
-            for i, (robot, cell) in enumerate(moves):
-                mid = -1 - (mandate.mandate_id * 64 + i)  # migrations: negative ids
-                z.assigned[mid] = assignment(self.zone, self.term, k, mid, robot, cell, 0, 0)
-                idle.discard(robot)
-            self.mandates_done.add(mandate.mandate_id)
-        self.mandates = {}
-        out: list[Output] = []
-        open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned]
-        for job_id, robot, cost in assign(open_jobs, idle, self.bids):
-            job = z.pool[job_id]
-            z.assigned[job_id] = a = assignment(self.zone, self.term, k, job_id, robot, job.cell, job.priority, cost)
-            out.append(publish("DIRAC_ASSIGNMENTS", a))
         return out
 
     def _complete(self, now: float, timed_out: bool) -> list[Output]:
@@ -245,12 +216,7 @@ class ZoneLeader:
                   if r not in z.declared and not any(self.layout.in_band(self.zone, c) for c in cells)]:
             del z.cells[r]  # left the zone
         self.phase = WAIT
-        out = [publish(self._ch("ROUND_DONE"), self._round_done())]
-        for job_id in self.to_ack:
-            out.append(publish("DIRAC_JOB_ACK", self._job_ack(job_id, m.job_ack_t.ACCEPTED, "")))
-        for job_id, robot, cell in self.confirm:
-            out.append(publish("DIRAC_JOB_DONE", self._job_done(job_id, robot, cell)))
-        self.to_ack, self.confirm = [], []
+        out = [publish(self._ch("ROUND_DONE"), self._round_done())] + self.jobs.committed(z)
         return out + self._try_open(now)
 
     def _try_open(self, now: float) -> list[Output]:
@@ -275,38 +241,8 @@ class ZoneLeader:
         """A neighbour zone fell vacant: stop waiting for it."""
         self.nbr_done.pop(zone, None)
 
-    # ----------------------------------------------------------- jobs
-    def _job_ack(self, job_id: int, status: int, reason: str) -> m.job_ack_t:
-        a = m.job_ack_t()
-        a.job_id, a.zone, a.leader_id, a.term, a.status, a.reason = job_id, self.zone, self.me, self.term, status, reason
-        return a
-
-    def _job_done(self, job_id: int, robot: int, cell: Cell) -> m.job_done_t:
-        d = m.job_done_t()
-        d.job_id, d.robot_id, d.zone, d.term = job_id, robot, self.zone, self.term
-        d.tick, d.cell = self.state.done[job_id][1], cell
-        return d
-
     def on_job(self, job: m.job_t, now: float) -> list[Output]:
-        if not self.grid.on_map(job.cell):
-            if self.zone != 0:
-                return []
-            return [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.REFUSED_OFF_MAP,
-                                                            f"cell {job.cell} is off the {self.grid.height}x{self.grid.width} map"))]
-        if self.layout.owner(job.cell) != self.zone or not self._leased(now):
-            return []
-        if not self.grid.is_free(job.cell):
-            row, col = self.grid.coord(job.cell)
-            return [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.REFUSED_OBSTACLE,
-                                                            f"cell {job.cell} (x={col}, y={row}) is an obstacle"))]
-        z = self.state
-        if job.job_id in z.done:
-            out = [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.DUPLICATE, "done"))]
-            return out + [publish("DIRAC_JOB_DONE", self._job_done(job.job_id, z.done[job.job_id][0], job.cell))]
-        if job.job_id in z.pool:
-            return [publish("DIRAC_JOB_ACK", self._job_ack(job.job_id, m.job_ack_t.DUPLICATE, "held"))]
-        self.new_jobs.setdefault(job.job_id, job)
-        return []
+        return self.jobs.on_job(job, self.state, self._leased(now))
 
     # ----------------------------------------------------------- inputs
     def handle(self, topic: str, msg, now: float) -> list[Output]:
@@ -326,9 +262,9 @@ class ZoneLeader:
         if topic == "DB_UPDATE":
             return self._on_state(msg, now)
         if topic == "JOB_BID" and self.phase == COLLECT and msg.tick == self.tick:
-            self.bids.setdefault(msg.robot_id, {})[msg.job_id] = msg.cost
+            self.jobs.on_bid(msg)
         elif topic == "JOB_REPORT" and self.phase == COLLECT and msg.term == -1:
-            self.reports.setdefault(msg.job_id, msg.robot_id)
+            self.jobs.on_report(msg)
         elif topic == "STATE_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             self.state_acks.add(msg.robot_id)
         elif topic == "TICK_ACK" and msg.term == self.term and self.phase == WAIT:
@@ -354,8 +290,7 @@ class ZoneLeader:
         elif topic == "JOIN":
             return self._on_join(msg)
         elif topic == "MANDATE" and msg.from_zone == self.zone:
-            if msg.mandate_id not in self.mandates_done:
-                self.mandates[msg.mandate_id] = msg
+            self.jobs.on_mandate(msg)
         return []
 
     def _on_state(self, s: m.agent_state_t, now: float) -> list[Output]:

@@ -87,7 +87,7 @@ def lost_jobs(sim: "FleetSim") -> list[int]:
                     freshest[z] = snap
     held = {j.job_id for s in freshest.values() for j in s.jobs}
     held |= {j for s in freshest.values() for j in s.done_jobs}  # done, its confirmation still to come
-    held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.new_jobs}
+    held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.jobs.new_jobs}
     lost = []
     for j, r in sim.controller.records().items():
         taken = r.acked_ms is not None or r.assignments

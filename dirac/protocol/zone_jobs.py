@@ -1,0 +1,129 @@
+"""A zone leader's job traffic: what it hears between decisions (jobs,
+bids, done reports, migration mandates), the round's job step on the zone's
+agreed state, and what it says once the round commits (acks, completions).
+
+A job is acked only once the snapshot that holds it has committed, and a
+completion confirmed only once the snapshot that records it has: a new
+leader starting from the freshest snapshot then never forgets an acked job
+nor confirms a done one twice.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import dirac_msgs as m
+
+from ..world.grid import Cell, Grid
+from ..world.zones import ZoneLayout
+from .config import ProtocolConfig
+from .io import Output, publish
+from .jobs import assign
+from .migration import migration_targets
+from .zone_state import ZoneState, assignment
+
+MIGRATIONS_PER_MANDATE = 64  # migration ids: -1 - (mandate id x this + i)
+
+
+class ZoneJobs:
+    """The jobs side of one zone leader, for one term."""
+
+    def __init__(self, zone: int, me: int, term: int, grid: Grid, layout: ZoneLayout,
+                 config: ProtocolConfig) -> None:
+        self.zone, self.me, self.term = zone, me, term
+        self.grid, self.layout, self.cfg = grid, layout, config
+        self.new_jobs: dict[int, m.job_t] = {}
+        self.to_ack: list[int] = []  # jobs in the current snapshot, acked when it commits
+        self.confirm: list[tuple[int, int, Cell]] = []  # (job, robot, cell) done in the current snapshot
+        self.mandates: dict[int, m.migration_mandate_t] = {}
+        self.mandates_done: set[int] = set()
+        self.bids: dict[int, dict[int, int]] = {}  # this round's: robot -> job -> cost
+        self.reports: dict[int, int] = {}  # this round's: job -> robot that reports it done
+
+    # ----------------------------------------------------------- heard
+    def new_round(self) -> None:
+        self.bids, self.reports = {}, {}
+
+    def on_bid(self, b: m.job_bid_t) -> None:
+        self.bids.setdefault(b.robot_id, {})[b.job_id] = b.cost
+
+    def on_report(self, d: m.job_done_t) -> None:
+        self.reports.setdefault(d.job_id, d.robot_id)
+
+    def on_mandate(self, md: m.migration_mandate_t) -> None:
+        if md.mandate_id not in self.mandates_done:
+            self.mandates[md.mandate_id] = md
+
+    def on_job(self, job: m.job_t, z: ZoneState, leased: bool) -> list[Output]:
+        """Refused (off the map: zone 0 answers; on an obstacle), a
+        duplicate (done: confirmed again; held), or taken for the next
+        decision; nothing while unleased (the controller sends it again)."""
+        if not self.grid.on_map(job.cell):
+            if self.zone != 0:
+                return []
+            return [self._ack(job.job_id, m.job_ack_t.REFUSED_OFF_MAP,
+                              f"cell {job.cell} is off the {self.grid.height}x{self.grid.width} map")]
+        if self.layout.owner(job.cell) != self.zone or not leased:
+            return []
+        if not self.grid.is_free(job.cell):
+            row, col = self.grid.coord(job.cell)
+            return [self._ack(job.job_id, m.job_ack_t.REFUSED_OBSTACLE,
+                              f"cell {job.cell} (x={col}, y={row}) is an obstacle")]
+        if job.job_id in z.done:
+            return [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "done"),
+                    self._done(z, job.job_id, z.done[job.job_id][0], job.cell)]
+        if job.job_id in z.pool:
+            return [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "held")]
+        self.new_jobs.setdefault(job.job_id, job)
+        return []
+
+    # ----------------------------------------------------------- decided
+    def step(self, z: ZoneState, listed: Mapping[int, m.agent_state_t], tick: int) -> list[Output]:
+        """The round's job step, into ``z``: completions, ended assignments,
+        new jobs, adopted holders, migrations, then the cheapest idle bidder
+        for each open job. Publishes the new assignments."""
+        self.confirm = z.settle_reports(self.reports, tick)
+        z.drop_ended(listed, tick, lambda c: self.layout.in_band(self.zone, c), self.cfg.job_lease)
+        self.to_ack = z.hold(self.new_jobs, self.zone, self.term, tick)
+        z.adopt(listed, self.zone, self.term, tick)
+        self.new_jobs = {}
+        idle = z.idle(listed, self._home)
+        for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
+            moves = migration_targets(self.grid, self.layout, mandate.to_zone,
+                                      {r: listed[r].cell for r in idle}, mandate.count)
+            for i, (robot, cell) in enumerate(moves):
+                mid = -1 - (mandate.mandate_id * MIGRATIONS_PER_MANDATE + i)  # migrations: negative ids
+                z.assigned[mid] = assignment(self.zone, self.term, tick, mid, robot, cell, 0, 0)
+                idle.discard(robot)
+            self.mandates_done.add(mandate.mandate_id)
+        self.mandates = {}
+        out: list[Output] = []
+        open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned]
+        for job_id, robot, cost in assign(open_jobs, idle, self.bids):
+            job = z.pool[job_id]
+            z.assigned[job_id] = a = assignment(self.zone, self.term, tick, job_id, robot, job.cell,
+                                                job.priority, cost)
+            out.append(publish("DIRAC_ASSIGNMENTS", a))
+        return out
+
+    def committed(self, z: ZoneState) -> list[Output]:
+        """The round committed: ack its new jobs, confirm its completions."""
+        out = [self._ack(j, m.job_ack_t.ACCEPTED, "") for j in self.to_ack]
+        out += [self._done(z, j, robot, cell) for j, robot, cell in self.confirm]
+        self.to_ack, self.confirm = [], []
+        return out
+
+    # ----------------------------------------------------------- messages
+    def _home(self, c: Cell) -> bool:
+        return self.layout.owner(c) == self.zone
+
+    def _ack(self, job_id: int, status: int, reason: str) -> Output:
+        a = m.job_ack_t()
+        a.job_id, a.zone, a.leader_id, a.term, a.status, a.reason = job_id, self.zone, self.me, self.term, status, reason
+        return publish("DIRAC_JOB_ACK", a)
+
+    def _done(self, z: ZoneState, job_id: int, robot: int, cell: Cell) -> Output:
+        d = m.job_done_t()
+        d.job_id, d.robot_id, d.zone, d.term = job_id, robot, self.zone, self.term
+        d.tick, d.cell = z.done[job_id][1], cell
+        return publish("DIRAC_JOB_DONE", d)
