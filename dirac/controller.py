@@ -229,7 +229,7 @@ class JobController:
         msg.cell = s.job.cell
         msg.priority = s.job.priority
         msg.attempt = s.attempts
-        msg.held = 1 if s.held else 0
+        msg.held = m.job_t.ASSIGNED if s.assignments else m.job_t.ACCEPTED if s.held else m.job_t.NEW
         s.attempts += 1
         s.last_sent_ms = now
         return publish(JOBS, msg)

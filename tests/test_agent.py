@@ -203,3 +203,23 @@ def test_a_robot_ahead_of_its_jobs_zone_still_reports_the_job_done():
     a.goal, a.job_id, a.status, a.reporting, a.committed = 9, 11, m.agent_state_t.ON_JOB, 11, 5
     out = a.on_tick(tick(5), 100.0)  # tick 5 < k = 6: late
     assert [r.job_id for r in pub(out, "JOB_REPORT")] == [11] and pub(out, "DB_UPDATE")
+
+
+def test_a_zone_left_hears_farewells_every_round_then_ever_more_rarely():
+    """Gone from zone 0 (now in zone 1 only): it tells zone 0 where it is at
+    its rounds 1-10, 16, 32, 64 and 128 after leaving, then never again; a
+    partition may have eaten the first ten (sweep seed 331: zone 0 kept the
+    cells of a robot long gone blocked for ever)."""
+    a = agent(cell=GRID.cell(2, 5), leaders={0: (0, T), 1: (8, T)})
+    assert a.memberships() == (1,)
+    a.leaving[0] = 0  # it has just left zone 0
+    told = []
+    for k in range(140):
+        out = a.on_tick(tick(k, zone=1, leader=8), 100.0 * k)
+        told += [k + 1 for s in pub(out, "DB_UPDATE") if s.zone == 0]
+        (st,) = [s for s in pub(out, "DB_UPDATE") if s.zone == 1]
+        out = a.on_snapshot(snapshot_of([st], k, zone=1, leader=8), 100.0 * k + 2)
+        (mv,) = [o for o in out if isinstance(o, Move)]
+        a.on_move_done(k, mv.cell, True, 100.0 * k + 5)
+    assert told == [*range(1, 11), 16, 32, 64, 128]
+    assert 0 not in a.leaving

@@ -393,16 +393,18 @@ def test_held_job_polled_until_done():
     assert c.deadline() is None
 
 
-def test_held_flag_set_once_a_leader_accepted_the_job():
-    """``held`` tells a leader that lost its zone's state that the job may
-    already be a robot's (it quarantines it, see ZoneState.hold)."""
+def test_held_says_what_the_controller_heard_of_the_job():
+    """``held`` tells a leader that lost its zone's state whether the job may
+    already be a robot's (it quarantines it then, see ZoneState.hold)."""
     c = JobController(GRID, [JobSpec(0, 6)], retransmit_ms=200.0, poll_ms=1000.0)
     (first,) = c.on_timer(0.0)
     (retry,) = c.on_timer(200.0)
-    assert [m.job_t.decode(p.data).held for p in (first, retry)] == [0, 0]
     c.handle(ACK, ack(0, m.job_ack_t.ACCEPTED), 210.0)
-    (poll,) = c.on_timer(1200.0)
-    assert m.job_t.decode(poll.data).held == 1
+    (poll,) = c.on_timer(1210.0)
+    c.handle(ASSIGN, assignment(0, robot=4, cell=6), 1300.0)
+    (again,) = c.on_timer(2210.0)
+    got = [m.job_t.decode(p.data).held for p in (first, retry, poll, again)]
+    assert got == [m.job_t.NEW, m.job_t.NEW, m.job_t.ACCEPTED, m.job_t.ASSIGNED]
 
 
 def test_poll_ms_must_be_positive():

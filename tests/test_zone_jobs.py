@@ -118,3 +118,14 @@ def test_a_mandate_sends_the_idle_robot_nearest_the_target_once():
     assert LAYOUT.owner(z.assigned[mid].cell) == 1
     zj.on_mandate(md)  # a repeat of a mandate carried out: ignored
     assert zj.mandates == {}
+
+
+@pytest.mark.parametrize("held, again", [(m.job_t.ACCEPTED, True), (m.job_t.ASSIGNED, False)])
+def test_a_poll_of_an_assigned_job_the_controller_did_not_hear_assigned_gets_the_assignment(held, again):
+    z = ZoneState()
+    z.pool[9] = job(9, 10)
+    z.assigned[9] = m.job_assignment_t()
+    z.assigned[9].job_id, z.assigned[9].robot_id, z.assigned[9].cell = 9, 3, 10
+    out = jobs().on_job(job(9, 10, held), z, True)
+    assert [a.status for a in said(out, "DIRAC_JOB_ACK")] == [m.job_ack_t.DUPLICATE]
+    assert [(a.job_id, a.robot_id) for a in said(out, "DIRAC_ASSIGNMENTS")] == ([(9, 3)] if again else [])

@@ -73,8 +73,9 @@ def test_a_migration_of_a_dead_robot_ends_at_once():
 
 def test_an_unknown_held_job_is_quarantined_for_the_lease_then_free():
     z = ZoneState()
-    assert z.hold({1: job(1, held=1), 2: job(2, held=0)}, ZONE, TERM, 50) == [1, 2]
-    assert holder(z, 1) == (NO_HOLDER, 50) and holder(z, 2) is None
+    held = {1: job(1, m.job_t.ASSIGNED), 2: job(2, m.job_t.NEW), 3: job(3, m.job_t.ACCEPTED)}
+    assert z.hold(held, ZONE, TERM, 50) == [1, 2, 3]
+    assert holder(z, 1) == (NO_HOLDER, 50) and holder(z, 2) is None and holder(z, 3) is None
     assert z.idle({0: member(0)}, in_band) == {0}  # a quarantine keeps no robot busy
     z.drop_ended({0: member(0)}, 50 + LEASE - 1, in_band, LEASE)
     assert holder(z, 1) == (NO_HOLDER, 50)  # never renewed by anyone listed
@@ -85,13 +86,13 @@ def test_an_unknown_held_job_is_quarantined_for_the_lease_then_free():
 def test_a_known_or_done_held_job_changes_nothing():
     z = zone_with(1, robot=3, tick=20)
     z.done[2] = (4, 10)
-    z.hold({1: job(1, held=1), 2: job(2, held=1)}, ZONE, TERM, 30)
+    z.hold({1: job(1, m.job_t.ASSIGNED), 2: job(2, m.job_t.ASSIGNED)}, ZONE, TERM, 30)
     assert holder(z, 1) == (3, 20) and 2 not in z.pool and 2 not in z.assigned
 
 
 def test_the_robot_on_a_quarantined_job_adopts_it():
     z = ZoneState()
-    z.hold({1: job(1, held=1)}, ZONE, TERM, 50)
+    z.hold({1: job(1, m.job_t.ASSIGNED)}, ZONE, TERM, 50)
     z.adopt({0: member(0), 2: member(2, S.ON_JOB, 1)}, ZONE, TERM + 1, 53)
     a = z.assigned[1]
     assert (a.robot_id, a.tick, a.term, a.zone, a.cell) == (2, 53, TERM + 1, ZONE, JOB_CELL)
@@ -129,12 +130,12 @@ class JobLease(RuleBasedStateMachine):
         self.heard: dict[int, int] = {}  # robot -> last tick it was listed
         self.since: dict[int, int] = {}  # quarantined job -> tick it was quarantined
 
-    @rule(job_id=st.integers(0, 5), held=st.booleans())
+    @rule(job_id=st.integers(0, 5), held=st.sampled_from([m.job_t.NEW, m.job_t.ACCEPTED, m.job_t.ASSIGNED]))
     def publish(self, job_id, held):
         self.published.add(job_id)
         before = set(self.z.pool)
-        self.z.hold({job_id: job(job_id, int(held))}, ZONE, TERM, self.tick)
-        if held and job_id not in before and job_id not in self.z.done:
+        self.z.hold({job_id: job(job_id, held)}, ZONE, TERM, self.tick)
+        if held == m.job_t.ASSIGNED and job_id not in before and job_id not in self.z.done:
             self.since[job_id] = self.tick
 
     @rule(listed=st.sets(st.sampled_from(ROBOTS)), declare=st.sets(st.sampled_from(ROBOTS)),

@@ -32,7 +32,8 @@ from .snapshot import intact, newer
 from .wire import zone_channel
 
 S = m.agent_state_t
-FAREWELLS = 10  # ticks a robot tells a zone it left that it is gone (loss-proof)
+FAREWELLS = 10  # rounds running a robot tells a zone it left that it is gone (loss-proof)
+FAREWELL_LAST = 128  # ... and then at rounds 16, 32, 64, 128 (a partition may have eaten them all)
 
 
 class AgentDisk(NamedTuple):
@@ -62,7 +63,7 @@ class Agent:
         self.route: tuple[Cell, ...] = ()
         self.reporting: int | None = None  # job reached, awaiting its zone's confirmation
         self.finished: set[int] = set()  # migrations carried out (their assignment may linger a round)
-        self.leaving: dict[int, int] = {}  # zone left -> ticks more to tell it so
+        self.leaving: dict[int, int] = {}  # zone left -> its rounds since
         self.committed = -1  # last tick executed
         self.moving: Move | None = None
         self.latest: dict[int, m.zone_snapshot_t] = {}
@@ -162,14 +163,16 @@ class Agent:
         return out + self._submit(t) + self._maybe_act(now)
 
     def _farewells(self) -> list[Output]:
-        """Tell the zones it left where it is now, a few ticks running, so a
-        leader that lost its last ack does not keep its old cells blocked."""
+        """Tell the zones it left where it is now, a few rounds running and
+        then more and more rarely, so a leader that lost its last ack (and
+        every farewell, cut off) does not keep its old cells blocked for ever
+        (sweep seed 331)."""
         out: list[Output] = []
         for z in sorted(self.leaving):
-            if z in self.leaders:
+            n = self.leaving[z] = self.leaving[z] + 1
+            if z in self.leaders and (n <= FAREWELLS or n & (n - 1) == 0):
                 out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.k, self.leaders[z][1])))
-            self.leaving[z] -= 1
-            if self.leaving[z] <= 0:
+            if n >= FAREWELL_LAST:
                 del self.leaving[z]
         return out
 
@@ -271,7 +274,7 @@ class Agent:
         before = set(self.memberships())
         self.cell, self.committed = cell, tick
         for z in before - set(self.memberships()):
-            self.leaving[z] = FAREWELLS
+            self.leaving[z] = 0
         for z in self.memberships():
             self.leaving.pop(z, None)
         self._bookkeep(moved, ev, route)

@@ -73,7 +73,11 @@ class ZoneJobs:
             return [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "done"),
                     self._done(z, job.job_id, z.done[job.job_id][0], job.cell)]
         if job.job_id in z.pool:
-            return [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "held")]
+            out = [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "held")]
+            a = z.assigned.get(job.job_id)
+            if a is not None and a.robot_id >= 0 and job.held != m.job_t.ASSIGNED:
+                out.append(publish("DIRAC_ASSIGNMENTS", a))  # its first publication was lost
+            return out
         self.new_jobs.setdefault(job.job_id, job)
         return []
 

@@ -109,14 +109,16 @@ class ZoneState:
 
     def hold(self, new_jobs: Mapping[int, m.job_t], zone: int, term: int, tick: int) -> list[int]:
         """New jobs into the pool (never a done one twice); the ids to ack.
-        A job some leader accepted before (``held``) that this zone does not
-        know was in a state this zone lost: it may be a cut-off robot's, so it
-        is given to nobody (NO_HOLDER) for the job lease, unless its holder
-        turns up (``adopt``)."""
+        A job some leader assigned before (``held`` ASSIGNED) that this zone
+        does not know was in a state this zone lost: it may be a cut-off
+        robot's, so it is given to nobody (NO_HOLDER) for the job lease,
+        unless its holder turns up (``adopt``). One only accepted is free: a
+        robot given it, unknown to the controller, was listed in the snapshot
+        that gave it, and a new leader recovers from its members' snapshots."""
         for job_id, job in sorted(new_jobs.items()):
             if job_id not in self.done and job_id not in self.pool:
                 self.pool[job_id] = job
-                if job.held:
+                if job.held == m.job_t.ASSIGNED:
                     self.assigned[job_id] = assignment(zone, term, tick, job_id, NO_HOLDER, job.cell,
                                                        job.priority, 0)
         return sorted(new_jobs)
