@@ -31,6 +31,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from ..world.distance import Distances, Field, FieldCache
 from ..world.grid import Cell, Grid
+from .lazy_field import Adjacency, LazyField, adjacency
 
 SCALE = 4
 UNREACHABLE = 0xFFFFFFFF
@@ -73,8 +74,11 @@ class Guidance:
         self._index[self._free] = np.arange(len(self._free))
         self._reversed = self._graph(set(goal_cells))
         self._cache = FieldCache(max_bytes)
+        self._adj: Adjacency | None = None  # for lazy fields, built with the first one
+        self._open = bytes(grid.free.ravel().astype(np.uint8))
         self.unreachable = UNREACHABLE
-        self.computed = 0
+        self.computed = 0  # fields made (lazy or whole)
+        self.full_computed = 0  # lazy fields that went whole
 
     def _graph(self, goals: set[Cell]) -> csr_matrix:
         """Edge v -> u weighted with the cost of the step u -> v (reversed, so
@@ -98,12 +102,18 @@ class Guidance:
         n = len(self._free)
         return csr_matrix((np.array(costs, dtype=np.float64), (rows, cols)), shape=(n, n))
 
-    def field(self, goal: Cell) -> Field:
+    def field(self, goal: Cell) -> Field | LazyField:
+        """The goal's field, settled lazily: most are read only near the goal."""
         cached = self._cache.get(goal)
         if cached is not None:
             return cached
         self.grid.check_free(goal, "goal")
-        return self._compute([goal])[0]
+        if self._adj is None:
+            self._adj = adjacency(self.grid, self._free, self._reversed)
+        f = LazyField(goal, self._adj, self._open, self.grid.width, self._full)
+        self.computed += 1
+        self._cache.put(goal, f)
+        return f
 
     def prefetch(self, goals: Iterable[Cell], batch: int = 256) -> None:
         """Compute many fields in few scipy calls (the per-call overhead
@@ -115,17 +125,27 @@ class Guidance:
             self._compute(todo[i : i + batch])
 
     def _compute(self, goals: list[Cell]) -> list[Field]:
+        fields = self._rows(goals)
+        for goal, out in zip(goals, fields):
+            self.computed += 1
+            self._cache.put(goal, out)
+        return fields
+
+    def _full(self, goal: Cell) -> Field:
+        """A lazy field's whole field (it holds it; the cache holds the lazy field)."""
+        self.full_computed += 1
+        return self._rows([goal])[0]
+
+    def _rows(self, goals: list[Cell]) -> list[Field]:
         rows = dijkstra(self._reversed, directed=True, indices=self._index[goals])
         rows = np.atleast_2d(rows)
         fields = []
-        for goal, d in zip(goals, rows):
+        for d in rows:
             full = np.full(self.grid.size, UNREACHABLE, dtype=np.uint32)
             ok = np.isfinite(d)
             full[self._free[ok]] = d[ok].astype(np.uint32)
             out = array("I")
             out.frombytes(full.tobytes())
-            self.computed += 1
-            self._cache.put(goal, out)
             fields.append(out)
         return fields
 
