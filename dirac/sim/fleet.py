@@ -8,9 +8,11 @@ the controller's records are the ground truth of jobs.
 Shortcuts (``share=True``, the default; printed in the output): a payload
 is decoded once per publication and the decoded message handed to every
 receiver, and the robots share one ``ZonePlanner`` that resolves each
-(zone, tick, digest) once. Every payload is still encoded by its sender
-and strictly decoded. With ``share=False`` each robot decodes its own
-copy and runs its own planner; the digest is the same (a test checks).
+(zone, tick, digest) once, and a re-announced leader assignment a robot
+already holds is not queued for it (``stale.py``: its handler would drop
+it untouched). Every payload is still encoded by its sender and strictly
+decoded. With ``share=False`` each robot decodes its own copy, runs its
+own planner and gets every copy; the digest is the same (a test checks).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from ..world.zones import ZoneLayout
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
 from .results import SimResult
+from .stale import Parked, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
@@ -81,7 +84,10 @@ class FleetSim:
         self.controller = JobController(sc.grid, sc.jobs)
         self.now = 0.0
         self.seq = 0
-        self.events: list = []  # (time, seq, kind, a, b, c)
+        self.events: list = []  # (time, seq, dst, channel, data, msg)
+        self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
+        self.parked = Parked()  # deliveries not queued (share=True): see stale.py
+        self._ctl_done = False  # controller.done(), recomputed after each controller call
         self.timers: list = []  # (time, seq, node)
         self.scheduled: dict[int, float] = {}
         self.nodes: dict[int, Node] = {}
@@ -131,6 +137,8 @@ class FleetSim:
         self.crashed.discard(r)
         self.incarnation[r] += 1
         self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: restart robot {r}")
+        for ev in self.parked.take(r, self.last_event):  # a new node: what it would have been sent
+            heapq.heappush(self.events, ev)
         self._spawn(r)
 
     def _reschedule(self, r: int) -> None:
@@ -164,15 +172,29 @@ class FleetSim:
                 msg = decode(p.channel, p.data)
             except DecodeError:
                 msg = None
-        self._observe(p, msg)
-        for d in self.net.send(self.now, src, p.channel, p.data):
-            self.seq += 1
-            heapq.heappush(self.events, (d.time, self.seq, d.dst, d.channel, d.data, msg))
+        _, topic = parse_channel(p.channel)
+        self._observe(topic, p, msg)
+        events, push, seq = self.events, heapq.heappush, self.seq
+        if topic == "DIRAC_LEADER" and msg is not None:
+            parked, nodes = [], self.nodes
+            for d in self.net.send(self.now, src, p.channel, p.data):
+                seq += 1
+                node = nodes.get(d.dst)
+                ev = (d.time, seq, d.dst, d.channel, d.data, msg)
+                if node is not None and stale_assignment(node, msg):
+                    parked.append(ev)
+                else:
+                    push(events, ev)
+            self.parked.park(parked, self.now)
+        else:
+            for d in self.net.send(self.now, src, p.channel, p.data):
+                seq += 1
+                push(events, (d.time, seq, d.dst, d.channel, d.data, msg))
+        self.seq = seq
 
-    def _observe(self, p: Publish, msg) -> None:
+    def _observe(self, topic: str, p: Publish, msg) -> None:
         """The simulator's own view of what was said: invariants and counts
         (``msg``: the payload already decoded, or None)."""
-        _, topic = parse_channel(p.channel)
         if topic not in OBSERVED:
             return
         a = msg if msg is not None else decode(p.channel, p.data)
@@ -196,52 +218,67 @@ class FleetSim:
         start = wallclock.perf_counter()
         sc = self.sc
         time_limit = sc.max_ticks * sc.step_ms * 20 + 60_000
-        self._apply(CONTROLLER, self.controller.on_timer(0.0))
+        self._control(self.controller.on_timer(0.0))
         same, last = 0, -1.0
         while True:
-            t = self._next_time()
+            t, w = self._next_time()
             if t is None or t > time_limit:
                 break
             same = same + 1 if t == last else 0
             if same > 100_000:  # a deadline that never moves: a bug, never a hang
                 raise RuntimeError(f"simulator stuck at t={t} ms (a deadline does not advance)")
             last = self.now = t
-            self._faults()
-            self._step()
-            if self.controller.done() or self.max_tick >= sc.max_ticks:
+            if self.pending_faults or self.open_windows:
+                self._faults()
+                w = self.world.next_event_time()
+            self._step(w is not None and w <= t)
+            if self._ctl_done or self.max_tick >= sc.max_ticks:
                 break
         return self._result(wallclock.perf_counter() - start)
 
-    def _next_time(self) -> float | None:
-        cands = []
-        while self.timers and self.scheduled.get(self.timers[0][2]) != self.timers[0][0]:
-            heapq.heappop(self.timers)  # stale entry
-        if self.timers:
-            cands.append(self.timers[0][0])
-        if self.events:
-            cands.append(self.events[0][0])
-        w = self.world.next_event_time()
-        if w is not None:
-            cands.append(w)
-        c = self.controller.deadline()
-        if c is not None:
-            cands.append(c)
-        return min(cands) if cands else None
+    def _control(self, outputs) -> None:
+        """The controller's outputs; its done() changes only when it is called."""
+        self._apply(CONTROLLER, outputs)
+        self._ctl_done = self.controller.done()
 
-    def _step(self) -> None:
+    def _next_time(self) -> tuple[float | None, float | None]:
+        """The next time anything is due, and the world's next event time."""
+        timers, scheduled = self.timers, self.scheduled
+        while timers and scheduled.get(timers[0][2]) != timers[0][0]:
+            heapq.heappop(timers)  # stale entry
+        t = timers[0][0] if timers else None
+        if self.events:
+            e = self.events[0][0]
+            if t is None or e < t:
+                t = e
+        w = self.world.next_event_time()
+        if w is not None and (t is None or w < t):
+            t = w
+        c = self.controller.deadline()
+        if c is not None and (t is None or c < t):
+            t = c
+        return t, w
+
+    def _step(self, poll: bool) -> None:
+        """Everything due at ``now``: the world's feedback (``poll``: the world
+        has some due; a poll with none due changes nothing), deliveries, timers."""
         now = self.now
         touched: set[int] = set()
-        for fb in self.world.poll(now):
-            node = self.nodes.get(fb.robot)
-            if node is not None:
-                self._apply(fb.robot, node.on_move_done(fb.tick, fb.cell, fb.ok, now))
-                touched.add(fb.robot)
-            if fb.tick > self.max_tick and fb.ok:
-                self._advance(fb.tick)
-        while self.events and self.events[0][0] <= now:
-            _, _, dst, channel, data, msg = heapq.heappop(self.events)
+        if poll:
+            for fb in self.world.poll(now):
+                node = self.nodes.get(fb.robot)
+                if node is not None:
+                    self._apply(fb.robot, node.on_move_done(fb.tick, fb.cell, fb.ok, now))
+                    touched.add(fb.robot)
+                if fb.tick > self.max_tick and fb.ok:
+                    self._advance(fb.tick)
+        events = self.events
+        while events and events[0][0] <= now:
+            ev = heapq.heappop(events)
+            self.last_event = ev[:2]
+            _, _, dst, channel, data, msg = ev
             if dst == CONTROLLER:
-                self._apply(CONTROLLER, self.controller.handle(channel, data, now))
+                self._control(self.controller.handle(channel, data, now))
                 continue
             node = self.nodes.get(dst)
             if node is None:
@@ -260,7 +297,7 @@ class FleetSim:
                 touched.add(r)
         c = self.controller.deadline()
         if c is not None and c <= now:
-            self._apply(CONTROLLER, self.controller.on_timer(now))
+            self._control(self.controller.on_timer(now))
         for r in sorted(touched):
             self._reschedule(r)
 
