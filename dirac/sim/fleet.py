@@ -176,16 +176,15 @@ class FleetSim:
         self._observe(topic, p, msg)
         events, push, seq = self.events, heapq.heappush, self.seq
         if topic == "DIRAC_LEADER" and msg is not None:
-            parked, nodes = [], self.nodes
-            for d in self.net.send(self.now, src, p.channel, p.data):
-                seq += 1
-                node = nodes.get(d.dst)
-                ev = (d.time, seq, d.dst, d.channel, d.data, msg)
-                if node is not None and stale_assignment(node, msg):
-                    parked.append(ev)
-                else:
-                    push(events, ev)
-            self.parked.park(parked, self.now)
+            times, dsts = self.net.send_arrays(self.now, src, p.channel, p.data)
+            nodes, queued = self.nodes, set()
+            for i, dst in enumerate(dsts):
+                node = nodes.get(dst)
+                if node is None or not stale_assignment(node, msg):
+                    queued.add(i)
+                    push(events, (times[i], seq + 1 + i, dst, p.channel, p.data, msg))
+            self.parked.park(self.now, times, dsts, seq, queued, p.channel, p.data, msg)
+            seq += len(times)
         else:
             for d in self.net.send(self.now, src, p.channel, p.data):
                 seq += 1

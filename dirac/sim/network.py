@@ -235,6 +235,13 @@ class SimNetwork:
 
     def send(self, now: float, src: int, channel: str, data: bytes) -> list[Delivery]:
         """Publish ``data`` on ``channel``; the copies that will arrive."""
+        times, dsts = self.send_arrays(now, src, channel, data)
+        return _deliveries(times, dsts, channel, data)
+
+    def send_arrays(self, now: float, src: int, channel: str, data: bytes) -> tuple[list[float], Sequence[int]]:
+        """As :meth:`send` (the same draws and counts), the copies as their
+        arrival times and destinations, in the same order: no tuple per copy
+        for a caller that drops most of them."""
         stats = self.stats
         size = len(data)
         stats.messages += 1
@@ -247,14 +254,14 @@ class SimNetwork:
         ids = targets.ids
         n = len(ids)
         if n == 0:
-            return []
+            return [], ()
         link = self._link
         lo, hi = link.delay_ms
         span = hi - lo
         first = now + lo
         if span == 0.0 and link.loss == 0.0 and link.dup == 0.0 and link.reorder == 0.0:
             stats.deliveries += n
-            return _deliveries(repeat(first, n), ids, channel, data)
+            return [first] * n, ids
 
         i = bisect_left(ids, src)
         me = i if i < n and ids[i] == src else -1
@@ -283,13 +290,11 @@ class SimNetwork:
                 keep[me] = True
         time_list = times.tolist()
         if keep is None:
-            out = _deliveries(time_list, ids, channel, data)
+            out_t, out_d = time_list, ids
         else:
-            out = list(
-                map(_tuple_new, repeat(Delivery),
-                    compress(zip(time_list, ids, repeat(channel), repeat(data)), keep.tolist()))
-            )
-            stats.lost += n - len(out)
+            kept = keep.tolist()
+            out_t, out_d = list(compress(time_list, kept)), list(compress(ids, kept))
+            stats.lost += n - len(out_t)
         if link.dup > 0.0:
             d = u[row]
             twice = d < link.dup
@@ -300,7 +305,8 @@ class SimNetwork:
             again = np.flatnonzero(twice)
             if len(again):
                 later = times[again] + lo + span * (d[again] / link.dup)
-                out += _deliveries(later.tolist(), [ids[j] for j in again.tolist()], channel, data)
+                out_t = list(out_t) + later.tolist()
+                out_d = list(out_d) + [ids[j] for j in again.tolist()]
                 stats.duplicated += len(again)
-        stats.deliveries += len(out)
-        return out
+        stats.deliveries += len(out_t)
+        return out_t, out_d

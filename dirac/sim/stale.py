@@ -14,6 +14,8 @@ they arrive exactly when they would have.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import dirac_msgs as m
 
@@ -27,27 +29,43 @@ def stale_assignment(node: Node, a: m.leader_assignment_t) -> bool:
     return a.super_term < node.super_term_seen or a.leader_term <= node.terms.get(a.zone, -1)
 
 
+@dataclass
+class _Send:
+    """One send's copies, ``queued`` the positions that went to the event queue."""
+
+    latest: float
+    times: list[float]
+    dsts: Sequence[int]
+    seq0: int  # copy i has seq seq0 + 1 + i
+    queued: set[int]
+    channel: str
+    data: bytes
+    msg: object
+
+
 class Parked:
-    """Deliveries held back per send, kept while one may still be due."""
+    """Deliveries held back, per send, kept while one may still be due."""
 
     def __init__(self) -> None:
-        self._sends: deque[tuple[float, list[Event]]] = deque()  # (latest arrival, events)
-        self.count = 0
+        self._sends: deque[_Send] = deque()
+        self.count = 0  # copies parked in all
 
-    def park(self, events: list[Event], now: float) -> None:
+    def park(self, now: float, times: list[float], dsts: Sequence[int], seq0: int, queued: set[int],
+             channel: str, data: bytes, msg: object) -> None:
+        """Every copy of a send but those at positions ``queued``."""
         sends = self._sends
-        while sends and sends[0][0] < now:
+        while sends and sends[0].latest < now:
             sends.popleft()
-        if events:
-            sends.append((max(e[0] for e in events), events))
-            self.count += len(events)
+        if len(queued) < len(times):
+            sends.append(_Send(max(times), times, dsts, seq0, queued, channel, data, msg))
+            self.count += len(times) - len(queued)
 
     def take(self, dst: int, after: tuple[float, int]) -> list[Event]:
         """Remove and return ``dst``'s parked events later than ``after`` (time, seq): not yet due."""
         out: list[Event] = []
-        for _, evs in self._sends:
-            mine = [e for e in evs if e[2] == dst and (e[0], e[1]) > after]
-            if mine:
-                out += mine
-                evs[:] = [e for e in evs if not (e[2] == dst and (e[0], e[1]) > after)]
+        for s in self._sends:
+            for i, d in enumerate(s.dsts):
+                if d == dst and i not in s.queued and (s.times[i], s.seq0 + 1 + i) > after:
+                    s.queued.add(i)
+                    out.append((s.times[i], s.seq0 + 1 + i, d, s.channel, s.data, s.msg))
         return out
