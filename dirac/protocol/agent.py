@@ -95,7 +95,7 @@ class Agent:
         return self.committed + 1
 
     def memberships(self) -> tuple[int, ...]:
-        return self.layout.memberships(self.cell)
+        return self.layout.membership_table[self.cell]  # (the table lookup, without a call: hot)
 
     def planning_state(self) -> RobotState:
         return RobotState(self.robot, self.cell, self.goal, self.job_priority, self.waiting, self.stuck,
@@ -337,8 +337,12 @@ class Agent:
 
     # ----------------------------------------------------------- timers
     def next_deadline(self) -> float:
-        t = min(self.next_report, self.next_join if self.joining else float("inf"), self._keepalive_due())
-        if self.first_tick_at is not None and self.moving is None and all(z in self.snaps for z in self.sent):
+        t = self._keepalive_due()  # (comparisons, not min() of a tuple: called after every input)
+        if self.next_report < t:
+            t = self.next_report
+        if self.joining and self.next_join < t:
+            t = self.next_join
+        if self.first_tick_at is not None and self.moving is None and self.sent <= self.snaps.keys():
             t = min(t, self.first_tick_at + self.cfg.tick_wait_ms)
         return t
 
@@ -356,8 +360,14 @@ class Agent:
         return out
 
     def _keepalive_due(self) -> float:
-        led = [self.last_sent.get(z, -1e18) for z in self.memberships() if z in self.leaders]
-        return min(led) + self.cfg.confidence_ms / 2 if led else float("inf")
+        leaders, last = self.leaders, self.last_sent
+        due = None
+        for z in self.layout.membership_table[self.cell]:
+            if z in leaders:
+                t = last.get(z, -1e18)
+                if due is None or t < due:
+                    due = t
+        return float("inf") if due is None else due + self.cfg.confidence_ms / 2
 
     def _keepalives(self, now: float) -> list[Output]:
         """While rounds stall (a dead neighbour, no lease) tell our zones we

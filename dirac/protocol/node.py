@@ -220,11 +220,19 @@ class Node:
 
     # ----------------------------------------------------------- timers
     def next_deadline(self) -> float:
-        t = min(self.agent.next_deadline(), self.voter.deadline() if self.voter.elected is None else float("inf"))
+        t = self.agent.next_deadline()  # (comparisons, not min(): called after every input)
+        if self.voter.elected is None:
+            v = self.voter.deadline()
+            if v < t:
+                t = v
         for ldr in self.leading.values():
-            t = min(t, ldr.next_deadline())
+            d = ldr.next_deadline()
+            if d < t:
+                t = d
         if self.super is not None:
-            t = min(t, self.super.next_deadline())
+            d = self.super.next_deadline()
+            if d < t:
+                t = d
         return t
 
     def on_timer(self, now: float) -> list[Output]:
