@@ -88,6 +88,8 @@ class FleetSim:
         self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
         self.parked = Parked()  # deliveries not queued (share=True): see stale.py
         self._ctl_done = False  # controller.done(), recomputed after each controller call
+        self._world_due: float | None = None  # world.next_event_time(), valid unless _world_dirty
+        self._world_dirty = True  # set by a command or a poll (nothing else changes the world)
         self.timers: list = []  # (time, seq, node)
         self.scheduled: dict[int, float] = {}
         self.nodes: dict[int, Node] = {}
@@ -158,6 +160,7 @@ class FleetSim:
                 self._publish(src, o)
             elif isinstance(o, Move):
                 self.world.command(self.now, o.robot, o.tick, o.cell)
+                self._world_dirty = True
             elif isinstance(o, Persist):
                 self.stable.setdefault(src, {})[o.key] = o.value
             elif isinstance(o, Subscribe):
@@ -229,7 +232,8 @@ class FleetSim:
             last = self.now = t
             if self.pending_faults or self.open_windows:
                 self._faults()
-                w = self.world.next_event_time()
+                self._world_dirty = True
+                w = self._world_next()
             self._step(w is not None and w <= t)
             if self._ctl_done or self.max_tick >= sc.max_ticks:
                 break
@@ -250,7 +254,7 @@ class FleetSim:
             e = self.events[0][0]
             if t is None or e < t:
                 t = e
-        w = self.world.next_event_time()
+        w = self._world_next()
         if w is not None and (t is None or w < t):
             t = w
         c = self.controller.deadline()
@@ -258,12 +262,18 @@ class FleetSim:
             t = c
         return t, w
 
+    def _world_next(self) -> float | None:
+        if self._world_dirty:
+            self._world_due, self._world_dirty = self.world.next_event_time(), False
+        return self._world_due
+
     def _step(self, poll: bool) -> None:
         """Everything due at ``now``: the world's feedback (``poll``: the world
         has some due; a poll with none due changes nothing), deliveries, timers."""
         now = self.now
         touched: set[int] = set()
         if poll:
+            self._world_dirty = True
             for fb in self.world.poll(now):
                 node = self.nodes.get(fb.robot)
                 if node is not None:
