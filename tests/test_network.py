@@ -241,3 +241,12 @@ def test_bad_link_model_raises(kwargs, word):
 def test_link_model_normalises_delay():
     assert LinkModel(delay_ms=[2, 5]).delay_ms == (2.0, 5.0)
     assert LinkModel(loss=0.0, dup=1.0, reorder=1).dup == 1.0
+
+
+@pytest.mark.parametrize("link", [DEFAULT, FIXED, LinkModel(loss=0.3, dup=0.2, reorder=0.3)], ids=str)
+def test_send_arrays_gives_the_copies_of_send(link):
+    a, b = make(5, link, subs=range(40)), make(5, link, subs=range(40))
+    for k in range(30):
+        times, dsts = b.send_arrays(float(k), k % 45, "c", b"xy")
+        assert a.send(float(k), k % 45, "c", b"xy") == [Delivery(t, d, "c", b"xy") for t, d in zip(times, dsts)]
+    assert a.stats == b.stats

@@ -178,20 +178,20 @@ class FleetSim:
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
         events, push, seq = self.events, heapq.heappush, self.seq
+        channel, data = p.channel, p.data
+        times, dsts = self.net.send_arrays(self.now, src, channel, data)  # copy k has seq seq + 1 + k
         if topic == "DIRAC_LEADER" and msg is not None:
-            times, dsts = self.net.send_arrays(self.now, src, p.channel, p.data)
             nodes, queued = self.nodes, set()
             for i, dst in enumerate(dsts):
                 node = nodes.get(dst)
                 if node is None or not stale_assignment(node, msg):
                     queued.add(i)
-                    push(events, (times[i], seq + 1 + i, dst, p.channel, p.data, msg))
-            self.parked.park(self.now, times, dsts, seq, queued, p.channel, p.data, msg)
-            seq += len(times)
+                    push(events, (times[i], seq + 1 + i, dst, channel, data, msg))
+            self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
         else:
-            for d in self.net.send(self.now, src, p.channel, p.data):
-                seq += 1
-                push(events, (d.time, seq, d.dst, d.channel, d.data, msg))
+            for k, (t, dst) in enumerate(zip(times, dsts), seq + 1):
+                push(events, (t, k, dst, channel, data, msg))
+        seq += len(times)
         self.seq = seq
 
     def _observe(self, topic: str, p: Publish, msg) -> None:
