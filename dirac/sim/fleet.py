@@ -223,7 +223,7 @@ class FleetSim:
         self._control(self.controller.on_timer(0.0))
         same, last = 0, -1.0
         while True:
-            t, w = self._next_time()
+            t = self._next_time()
             if t is None or t > time_limit:
                 break
             same = same + 1 if t == last else 0
@@ -233,7 +233,7 @@ class FleetSim:
             if self.pending_faults or self.open_windows:
                 self._faults()
                 self._world_dirty = True
-                w = self._world_next()
+            w = self._world_next()
             self._step(w is not None and w <= t)
             if self._ctl_done or self.max_tick >= sc.max_ticks:
                 break
@@ -244,8 +244,8 @@ class FleetSim:
         self._apply(CONTROLLER, outputs)
         self._ctl_done = self.controller.done()
 
-    def _next_time(self) -> tuple[float | None, float | None]:
-        """The next time anything is due, and the world's next event time."""
+    def _next_time(self) -> float | None:
+        """The next time anything is due (tests wrap this: keep its signature)."""
         timers, scheduled = self.timers, self.scheduled
         while timers and scheduled.get(timers[0][2]) != timers[0][0]:
             heapq.heappop(timers)  # stale entry
@@ -260,7 +260,7 @@ class FleetSim:
         c = self.controller.deadline()
         if c is not None and (t is None or c < t):
             t = c
-        return t, w
+        return t
 
     def _world_next(self) -> float | None:
         if self._world_dirty:

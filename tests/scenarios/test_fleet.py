@@ -56,14 +56,14 @@ class Run:
         self.stalled: int | None = None  # the fleet's tick when it was stopped
         self._watch()
         self.sent: dict[str, int] = {}  # publications per topic
-        send = self.sim.net.send
+        send = self.sim.net.send_arrays  # what the simulator sends through
 
         def counting_send(now, src, channel, data):
             topic = channel.split("_", 2)[2] if channel.startswith("DIRAC_Z") else channel
             self.sent[topic] = self.sent.get(topic, 0) + 1
             return send(now, src, channel, data)
 
-        self.sim.net.send = counting_send
+        self.sim.net.send_arrays = counting_send
         self.res = self.sim.run()
         self.s = self.res.summary
         self.records = self.sim.controller.records()
