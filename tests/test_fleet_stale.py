@@ -48,12 +48,20 @@ def test_a_stale_assignment_changes_nothing_and_a_newer_one_is_not_stale() -> No
     assert not stale_assignment(n, a)
     n.handle_msg("DIRAC_LEADER", a, 1.0)
     before = state(n)
-    for old in (a, assignment(2, 0, 2, 9), assignment(1, 0, 2, 11)):  # again, older term, older super
+    for old in (assignment(2, 0, 2, 9), assignment(1, 0, 2, 11)):  # older term, older super
         assert stale_assignment(n, old)
         assert n.handle_msg("DIRAC_LEADER", old, 2.0) == []
         assert state(n) == before
+    # again, to the zone's leader itself: delivered (a later floor moves its
+    # first round on, see ZoneLeader.raise_floor); the same floor changes nothing
+    assert not stale_assignment(n, a)
+    n.handle_msg("DIRAC_LEADER", a, 2.0)
+    assert state(n) == before
     assert not stale_assignment(n, assignment(2, 0, 2, 11))
     assert not stale_assignment(n, assignment(2, 1, 2, 1))  # another zone
+    other = assignment(2, 1, 7, 12)  # zone 1, led by robot 7
+    n.handle_msg("DIRAC_LEADER", other, 2.0)
+    assert stale_assignment(n, other)  # heard once: its repeats change nothing here
 
 
 def test_parked_events_are_taken_once_and_only_when_later() -> None:

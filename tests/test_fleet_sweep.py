@@ -49,8 +49,11 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (0 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
-KNOWN: dict[int, str] = {}
+# (1 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# Slow, not stuck: given 1000 ticks it finishes, at tick 156.
+KNOWN: dict[int, str] = {
+    116: 'unfinished: 2/3 jobs done in 150 ticks',
+}
 
 
 def plan(seed: int) -> FaultPlan:

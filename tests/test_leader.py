@@ -315,3 +315,29 @@ def test_a_stray_state_from_outside_the_band_seats_nobody():
     far.term = TERM - 1
     ldr.handle("DB_UPDATE", far, ldr.opened_at)
     assert 3 not in ldr.expected and 3 not in ldr.state.cells
+
+
+def test_a_later_floor_before_the_first_decision_moves_the_first_round_past_it():
+    """Named again in the same term with a later floor (the super-leader
+    heard since of rounds the zone ran under a leader cut off): no round
+    number is run twice (sweep seed 2227)."""
+    ldr = started_leader()  # round 0 open, undecided
+    assert ldr.phase == COLLECT and ldr.tick == 0
+    t0 = ldr.opened_at
+    out = ldr.raise_floor(7, t0 + 1)
+    assert msgs(out, "ROUND_DONE")[0].tick == 7 and ldr.phase == WAIT
+    out = ldr.on_timer(t0 + CFG.round_ms)  # paced as after any round
+    assert ldr.phase == COLLECT and ldr.tick == 8 and msgs(out, "GLOBAL_TICK")[0].tick == 8
+    assert ldr.raise_floor(3, t0 + CFG.round_ms) == [] and ldr.tick == 8  # an older floor: nothing
+    sn, _ = run_round(ldr, 0.0, [state(1, 9, 8)])
+    assert sn.tick == 8
+    assert ldr.raise_floor(20, ldr.opened_at + 1) == [] and ldr.tick == 9  # decided once: too late
+
+
+def test_a_later_floor_during_recovery_is_where_recovery_ends():
+    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0, vacant={1})
+    assert ldr.phase == RECOVER
+    assert ldr.raise_floor(12, 1.0) == []
+    ldr.on_timer(0.0)
+    out = ldr.on_timer(2 * CFG.state_timeout_ms)
+    assert msgs(out, "ROUND_DONE")[0].tick == 12 and ldr.tick == 13

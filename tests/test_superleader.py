@@ -207,6 +207,17 @@ def test_a_new_leader_starts_past_every_round_its_zone_may_have_run(own, nbrs, f
     assert sl._assignment(4, 7, 99).tick == floor
 
 
+def test_a_re_announcement_gives_the_leader_its_own_last_round_not_one_more():
+    """One more is for an old leader's rounds; the named leader knows its own."""
+    sl = SuperLeader(0, 2, 10, LAYOUT, CFG, 0.0)
+    sl.leaders[4] = (7, 99)
+    s = summary(4, 7, 99, 10.0, pop=6)
+    s.tick = 30
+    sl.on_summary(s, 10.0)
+    assert sl._assignment(4, 7, 99).tick == 30  # re-announced
+    assert sl._assignment(4, 8, 100).tick == 31  # a successor
+
+
 def test_the_first_super_leader_names_leaders_on_the_neighbours_clock():
     sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)  # nobody led before it
     sl.last_tick[1] = 24

@@ -379,6 +379,21 @@ class ZoneLeader:
             return self._try_open(now)
         return []
 
+    def raise_floor(self, floor: int, now: float) -> list[Output]:
+        """The super-leader named us again, with a later floor (it has heard
+        since of rounds this zone ran, e.g. under a leader cut off): before
+        our first decision we start past it, or we would run those rounds
+        again (sweep seed 2227: round 76 of zone 0 run twice)."""
+        if self.stopped or self.stats["rounds"]:
+            return []
+        if self.phase == RECOVER:
+            self.tick = max(self.tick, floor + 1)
+            return []
+        if floor < self.tick:
+            return []
+        self.tick, self.phase = floor, WAIT
+        return [publish(self._ch("ROUND_DONE"), self._round_done())] + self._try_open(now)
+
     def stop(self) -> None:
         """Deposed (a newer term for the zone): never act again."""
         self.stopped = True

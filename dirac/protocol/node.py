@@ -27,7 +27,7 @@ from .jobs import CostFn
 from .leader import ZoneLeader
 from .planner import ZonePlanner
 from .snapshot import newer
-from .superleader import VACANT, SuperLeader, Voter
+from .superleader import FIRST_TERM, VACANT, SuperLeader, Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
@@ -185,6 +185,10 @@ class Node:
 
     def _on_leader(self, a: m.leader_assignment_t, now: float) -> list[Output]:
         if a.super_term < self.super_term_seen or a.leader_term <= self.terms.get(a.zone, -1):
+            mine = self.leading.get(a.zone)
+            if mine is not None and a.leader_term == mine.term and a.super_term == self.super_term_seen \
+                    and a.super_term > FIRST_TERM:  # after a failover: rounds it may not know of
+                return mine.raise_floor(a.tick, now)  # re-announced: its floor may have moved on
             return []
         self.super_term_seen = max(self.super_term_seen, a.super_term)
         self.terms[a.zone] = a.leader_term

@@ -168,6 +168,7 @@ class SuperLeader:
         self.named: dict[int, float] = {}  # zone -> when its leader was named
         self.previous: dict[int, int] = {}  # zone -> the leader before the current one
         self.last_tick: dict[int, int] = {}  # zone -> latest round it heard of (a new leader starts past it)
+        self.tick_from: dict[int, int] = {}  # zone -> the leader term whose summary gave last_tick
         self.seq = 0
         self.next_beat = now
         self.next_balance = now + config.balance_ms
@@ -199,7 +200,8 @@ class SuperLeader:
         if cur != (s.leader_id, s.term):
             return []
         self.summaries[s.zone] = (s, now)
-        self.last_tick[s.zone] = max(self.last_tick.get(s.zone, -1), s.tick)
+        if s.tick >= self.last_tick.get(s.zone, -1):
+            self.last_tick[s.zone], self.tick_from[s.zone] = s.tick, s.term
         if s.candidate_id >= 0 and s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4:
             self.better[s.zone] = self.better.get(s.zone, 0) + 1
         else:
@@ -270,7 +272,9 @@ class SuperLeader:
         own = self.last_tick.get(zone)
         if own is None and self.term > FIRST_TERM:
             nbrs = [t + 1 for t in nbrs]
-        a.tick = max([-1 if own is None else own + 1, *nbrs])
+        if own is not None and self.tick_from.get(zone) != term:
+            own += 1  # its old leader's: it may have finished one more (the leader itself knows)
+        a.tick = max([-1 if own is None else own, *nbrs])
         return a
 
     def _elect(self, now: float) -> list[Output]:
