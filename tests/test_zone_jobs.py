@@ -7,7 +7,7 @@ import pytest
 from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Publish
 from dirac.protocol.wire import decode
-from dirac.protocol.zone_jobs import MIGRATIONS_PER_MANDATE, ZoneJobs
+from dirac.protocol.zone_jobs import MIGRATIONS_PER_MANDATE, VERIFY_ROUNDS, ZoneJobs
 from dirac.protocol.zone_state import ZoneState
 from dirac.world.grid import Grid
 from dirac.world.zones import ZoneLayout
@@ -129,3 +129,34 @@ def test_a_poll_of_an_assigned_job_the_controller_did_not_hear_assigned_gets_the
     out = jobs().on_job(job(9, 10, held), z, True)
     assert [a.status for a in said(out, "DIRAC_JOB_ACK")] == [m.job_ack_t.DUPLICATE]
     assert [(a.job_id, a.robot_id) for a in said(out, "DIRAC_ASSIGNMENTS")] == ([(9, 3)] if again else [])
+
+
+def bid(robot, job_id, cost):
+    b = m.job_bid_t()
+    b.robot_id, b.job_id, b.cost = robot, job_id, cost
+    return b
+
+
+def test_an_inherited_open_job_is_given_out_only_once_the_controller_names_it_again():
+    """The snapshot a new leader starts from may predate rounds its old
+    leader ran before dying: a job done in those must not be done again
+    (10,000-seed sweep seed 746). The controller polls every undone job."""
+    zj, z = jobs(), ZoneState()
+    z.pool[1] = job(1, 9)  # inherited
+    zj.on_bid(bid(2, 1, 4))
+    assert said(zj.step(z, {2: member(2, 10)}, 5), "DIRAC_ASSIGNMENTS") == []
+    zj.new_round()
+    zj.on_job(job(1, 9, m.job_t.ACCEPTED), z, True)  # polled: not done yet
+    zj.on_bid(bid(2, 1, 4))
+    (a,) = said(zj.step(z, {2: member(2, 10)}, 6), "DIRAC_ASSIGNMENTS")
+    assert (a.job_id, a.robot_id) == (1, 2)
+
+
+def test_an_inherited_job_never_named_again_is_dropped_after_verify_rounds():
+    zj, z = jobs(), ZoneState()
+    z.pool[1] = job(1, 9)  # done elsewhere: the controller never polls it
+    for k in range(VERIFY_ROUNDS - 1):
+        zj.step(z, {}, k)
+    assert 1 in z.pool
+    zj.step(z, {}, VERIFY_ROUNDS)
+    assert 1 not in z.pool and 1 not in z.done

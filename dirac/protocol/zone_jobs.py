@@ -23,6 +23,9 @@ from .migration import migration_targets
 from .zone_state import ZoneState, assignment
 
 MIGRATIONS_PER_MANDATE = 64  # migration ids: -1 - (mandate id x this + i)
+# rounds an inherited open job waits for the controller to name it again
+# (it polls undone jobs every 500 ms) before it is dropped as done elsewhere
+VERIFY_ROUNDS = 20
 
 
 class ZoneJobs:
@@ -39,6 +42,12 @@ class ZoneJobs:
         self.mandates_done: set[int] = set()
         self.bids: dict[int, dict[int, int]] = {}  # this round's: robot -> job -> cost
         self.reports: dict[int, int] = {}  # this round's: job -> robot that reports it done
+        # jobs the controller named in this term (or first held by it): only
+        # these are given out. An inherited snapshot may be older than the
+        # zone's last rounds (its leader died with them), and a job done in
+        # those would be done twice (10,000-seed sweep seed 746)
+        self.verified: set[int] = set()
+        self.rounds = 0
 
     # ----------------------------------------------------------- heard
     def new_round(self) -> None:
@@ -73,6 +82,7 @@ class ZoneJobs:
             return [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "done"),
                     self._done(z, job.job_id, z.done[job.job_id][0], job.cell)]
         if job.job_id in z.pool:
+            self.verified.add(job.job_id)
             out = [self._ack(job.job_id, m.job_ack_t.DUPLICATE, "held")]
             a = z.assigned.get(job.job_id)
             if a is not None and a.robot_id >= 0 and job.held != m.job_t.ASSIGNED:
@@ -89,8 +99,12 @@ class ZoneJobs:
         self.confirm = z.settle_reports(self.reports, tick)
         z.drop_ended(listed, tick, lambda c: self.layout.in_band(self.zone, c), self.cfg.job_lease)
         self.to_ack = z.hold(self.new_jobs, self.zone, self.term, tick)
+        self.verified.update(self.new_jobs)
         z.adopt(listed, self.zone, self.term, tick)
         self.new_jobs = {}
+        self.rounds += 1
+        if self.rounds % VERIFY_ROUNDS == 0:
+            self._drop_unverified(z)
         idle = z.idle(listed, self._home)
         for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
             moves = migration_targets(self.grid, self.layout, mandate.to_zone,
@@ -102,13 +116,21 @@ class ZoneJobs:
             self.mandates_done.add(mandate.mandate_id)
         self.mandates = {}
         out: list[Output] = []
-        open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned]
+        open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned and j.job_id in self.verified]
         for job_id, robot, cost in assign(open_jobs, idle, self.bids):
             job = z.pool[job_id]
             z.assigned[job_id] = a = assignment(self.zone, self.term, tick, job_id, robot, job.cell,
                                                 job.priority, cost)
             out.append(publish("DIRAC_ASSIGNMENTS", a))
         return out
+
+    def _drop_unverified(self, z: ZoneState) -> None:
+        """Inherited open jobs the controller never named again: done (or
+        refused) as far as it knows. Should one not be, its next poll brings
+        it back as a new job."""
+        for j in sorted(z.pool):
+            if j not in self.verified and j not in z.assigned:
+                del z.pool[j]
 
     def committed(self, z: ZoneState) -> list[Output]:
         """The round committed: ack its new jobs, confirm its completions."""
