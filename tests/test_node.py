@@ -106,3 +106,20 @@ def test_named_again_it_leads_on_from_its_own_last_snapshot():
     again = n.leading[1]
     assert again is not ldr and again.term == 11
     assert again.snapshot is last
+
+
+def test_a_super_leader_hearing_of_a_leader_a_later_one_named_steps_down():
+    n = node(robot=1)
+    n.start(0.0)
+    n.voter.elected, n.voter.super_id, n.voter.term, n.voter.followed = 1, 1, 1, 1
+    n.on_timer(1.0)  # becomes the super-leader of term 1
+    assert n.super is not None and n.super.term == 1
+    s = m.zone_summary_t()
+    s.zone, s.leader_id, s.term = 0, 2, (3 << 24) | 4  # named by super-leader term 3
+    out = n.handle("DIRAC_ZONE_SUMMARY", s.encode(), 2.0)
+    assert not any(isinstance(o, Publish) for o in out)  # no lease for it
+    assert "DIRAC_ZONE_SUMMARY" in {o.channel for o in out if isinstance(o, Unsubscribe)}
+    assert n.super is None and n.super_term_seen == 3
+    old = m.lease_t()
+    old.super_term, old.zone, old.leader_id, old.leader_term = 1, 0, 1, 10
+    assert n.handle("DIRAC_LEASE", old.encode(), 3.0) == []  # its own old leases count no more

@@ -261,3 +261,40 @@ def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
     # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:
     # the first hop of 6 -> 2 is 3 or 7 (side neighbours), never a diagonal jump
     assert mm.from_zone == 6 and mm.to_zone in (3, 7) and mm.count == 4
+
+
+def test_a_super_leader_without_its_majority_abdicates_before_an_election_can_end():
+    """No heartbeat without a majority: the others stand after election_ms.
+    Halfway there it gives up for good, so the summaries a heal brings
+    cannot win it its majority back while a new super-leader acts (sweep
+    seed 1458)."""
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    sl.elected_at = -1e9  # its votes are old news: it has heard from nobody
+    t = 1000.0
+    assert msgs(sl.on_timer(t), "HEARTBEAT") == [] and not sl.abdicated
+    beats = [t + k * CFG.heartbeat_ms for k in range(1, 10)]  # it checks at each heartbeat
+    gone = []
+    for b in beats:
+        sl.on_timer(b)
+        gone.append(sl.abdicated)
+    first = beats[gone.index(True)]
+    assert t + CFG.election_ms / 2 <= first < t + CFG.election_ms / 2 + CFG.heartbeat_ms
+
+
+def test_a_majority_regained_in_time_keeps_it_in_office():
+    sl = SuperLeader(0, 1, 4, LAYOUT, CFG, 0.0)
+    sl.elected_at = -1e9
+    sl.on_timer(1000.0)  # unconfident from here
+    for r in (1, 2, 3):
+        sl.on_report(report(r, 4, 9, 1300.0), 1300.0)
+    assert msgs(sl.on_timer(1300.0), "HEARTBEAT")
+    sl.on_timer(1300.0 + CFG.confidence_ms + 1)  # unconfident again: a new spell
+    sl.on_timer(1300.0 + CFG.confidence_ms + CFG.election_ms / 2)
+    assert not sl.abdicated
+
+
+def test_an_abdicated_voter_follows_the_next_and_stands_only_after_a_silence():
+    v = Voter(3, 5, CFG, 0.0)
+    v.elected, v.super_id, v.term = 2, 3, 2
+    v.abdicate(5000.0)
+    assert v.elected is None and v.deadline() == 5000.0 + CFG.election_ms + 3 * CFG.election_stagger_ms

@@ -27,7 +27,7 @@ from .jobs import CostFn
 from .leader import ZoneLeader
 from .planner import ZonePlanner
 from .snapshot import newer
-from .superleader import FIRST_TERM, VACANT, SuperLeader, Voter
+from .superleader import FIRST_TERM, TERM_SHIFT, VACANT, SuperLeader, Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
@@ -178,6 +178,14 @@ class Node:
             return ldr.on_lease(msg, now) if ldr is not None else []
         if self.super is not None:
             if topic == "DIRAC_ZONE_SUMMARY":
+                if msg.term >> TERM_SHIFT > self.super.term:
+                    # a leader a later super-leader named: this one was deposed
+                    # while cut off, and must not win its majority back on the
+                    # heal's summaries (sweep seed 1458: its leases let its own
+                    # old zone leader run rounds 23-26 again)
+                    self.super_term_seen = max(self.super_term_seen, msg.term >> TERM_SHIFT)
+                    self.super = None
+                    return []
                 return self.super.on_summary(msg, now)
             if topic == "DIRAC_ELECTION":
                 return self.super.on_report(msg, now)
@@ -254,6 +262,9 @@ class Node:
                 self.super = None
             else:
                 out += self.super.on_timer(now)
+                if self.super.abdicated:
+                    self.voter.abdicate(now)
+                    self.super = None
         return self._after(out)
 
     def _after(self, out: list[Output]) -> list[Output]:

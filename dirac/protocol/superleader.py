@@ -41,6 +41,7 @@ from .wire import zone_channel
 
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
+TERM_SHIFT = 24  # a zone leader's term is super_term << TERM_SHIFT | n
 STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
 
@@ -133,6 +134,11 @@ class Voter:
             self.super_id, self.followed, self.heard = self.me, self.term, now
         return []
 
+    def abdicate(self, now: float) -> None:
+        """Our super-leadership ended (cut off): follow whoever comes next,
+        and stand again only after a silence."""
+        self.elected, self.super_id, self.heard = None, None, now
+
     def on_heartbeat(self, h: m.heartbeat_t, now: float) -> bool:
         """True when it is the heartbeat of the super-leader to follow."""
         if h.term < self.followed or (h.term == self.followed and self.super_id not in (None, h.robot_id)):
@@ -170,6 +176,8 @@ class SuperLeader:
         self.last_tick: dict[int, int] = {}  # zone -> latest round it heard of (a new leader starts past it)
         self.tick_from: dict[int, int] = {}  # zone -> the leader term whose summary gave last_tick
         self.seq = 0
+        self.unconfident_since: float | None = None
+        self.abdicated = False  # cut off long enough for an election elsewhere: never act again
         self.next_beat = now
         self.next_balance = now + config.balance_ms
         self.beats = 0
@@ -177,7 +185,7 @@ class SuperLeader:
 
     def _next_id(self) -> int:
         self.seq += 1
-        return (self.term << 24) | self.seq
+        return (self.term << TERM_SHIFT) | self.seq
 
     def confident(self, now: float) -> bool:
         """Has it heard, within ``confidence_ms``, from more than half of the
@@ -243,7 +251,16 @@ class SuperLeader:
             return []
         self.next_beat = now + self.cfg.heartbeat_ms
         if not self.confident(now):
+            # without a majority it sends no heartbeat: after election_ms the
+            # others stand. Before that it abdicates for good, so that the
+            # heal's first words cannot win it its majority back and its
+            # leases overlap a new super-leader's (sweep seed 1458)
+            if self.unconfident_since is None:
+                self.unconfident_since = now
+            elif now - self.unconfident_since >= self.cfg.election_ms / 2:
+                self.abdicated = True
             return []
+        self.unconfident_since = None
         h = m.heartbeat_t()
         h.robot_id, h.role, h.zone, h.term, h.waiting_on_zone = self.me, m.heartbeat_t.SUPER_LEADER, -1, self.term, -1
         out: list[Output] = [publish("DIRAC_SUPER_HEARTBEAT", h)]
