@@ -11,7 +11,8 @@ Majority while acting: a super-leader heartbeats and renews zone-leader
 leases only while it hears from more than half of the roster (the home
 populations of the fresh zone summaries, plus leaderless robots' reports),
 so a super-leader cut off in a minority stops, and so do its zone leaders
-(``lease_ms`` later). A new super-leader waits ``lease_ms`` +
+(``lease_ms`` later); without a majority for ``election_ms / 2`` it
+abdicates for good (the others may be electing its successor). A new super-leader waits ``lease_ms`` +
 ``confidence_ms`` before acting, by which time every lease it did not
 grant has run out.
 
