@@ -1,5 +1,7 @@
 """Super-leader elections, its majority, zone-leader elections, balancing
 (dirac/protocol/superleader.py)."""
+import math
+
 import dirac_msgs as m
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -11,6 +13,7 @@ from dirac.protocol.wire import decode
 from dirac.world.zones import ZoneLayout
 
 CFG = ProtocolConfig()
+LEASE_ROUNDS = math.ceil(CFG.lease_ms / CFG.round_ms) + 1
 LAYOUT = ZoneLayout(30, 30, 3, 3, 1)
 
 
@@ -189,16 +192,16 @@ def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
 
 
 @pytest.mark.parametrize("own, nbrs, floor", [
-    (None, (24, 20), 25),  # never heard of: past the neighbour furthest on
+    (None, (24, 20), 24 + LEASE_ROUNDS),  # never heard of: a lease's rounds past the neighbour furthest on
     (30, (24,), 31),  # its own last round (it may have finished one more)
     (20, (24, 22), 24),  # known: on its neighbours' clock, not past it
     (None, (), -1),  # nothing known: from the start
 ])
 def test_a_new_leader_starts_past_every_round_its_zone_may_have_run(own, nbrs, floor):
-    """A zone opens round k+1 only once its neighbours finished round k, so
-    under a leader this super-leader (not the first) never heard of it ran at
-    most one round past its neighbours' (sweep seed 6686: round 25 of zone 1
-    run twice)."""
+    """Under a leader this super-leader (not the first) never heard of, a
+    zone ran at most a lease's rounds past what its neighbours were last
+    heard at: summaries get lost (sweep seeds 6686, 4729, 9016: rounds run
+    twice)."""
     sl = SuperLeader(0, 2, 10, LAYOUT, CFG, 0.0)
     if own is not None:
         sl.last_tick[4] = own
@@ -298,3 +301,23 @@ def test_an_abdicated_voter_follows_the_next_and_stands_only_after_a_silence():
     v.elected, v.super_id, v.term = 2, 3, 2
     v.abdicate(5000.0)
     assert v.elected is None and v.deadline() == 5000.0 + CFG.election_ms + 3 * CFG.election_stagger_ms
+
+
+def test_the_successor_of_a_silent_leader_starts_a_lease_past_its_last_round():
+    """Silent, it may have run a lease's rounds unheard of (sweep seed 7422:
+    its successor ran round 46 of zone 8 again); a live one handing over
+    gives its successor its snapshot, one round is enough."""
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    sl.elected_at = -1e9
+    sl.leaders[4] = (7, 99)
+    t = sl.grace_until + 1
+    s = summary(4, 7, 99, t, pop=6)
+    s.tick = 45
+    sl.on_summary(s, t)
+    for r in (1, 2, 3, 4, 5, 6):
+        sl.on_report(report(r, 4, 9, t), t)
+    later = t + CFG.leader_timeout_ms + CFG.lease_ms + 1  # silent, its lease run out
+    for r in (1, 2, 3, 4, 5, 6):
+        sl.on_report(report(r, 4, 9, later), later)
+    (a,) = [x for x in msgs(sl._elect(later), "DIRAC_LEADER") if x.zone == 4]
+    assert a.leader_id != 7 and a.tick == 45 + LEASE_ROUNDS

@@ -30,6 +30,7 @@ send them one zone on toward it; the next zone passes them on.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import NamedTuple
 
@@ -176,6 +177,7 @@ class SuperLeader:
         self.previous: dict[int, int] = {}  # zone -> the leader before the current one
         self.last_tick: dict[int, int] = {}  # zone -> latest round it heard of (a new leader starts past it)
         self.tick_from: dict[int, int] = {}  # zone -> the leader term whose summary gave last_tick
+        self.past: dict[int, int] = {}  # zone -> rounds its old leader may have run unheard of
         self.seq = 0
         self.unconfident_since: float | None = None
         self.abdicated = False  # cut off long enough for an election elsewhere: never act again
@@ -289,9 +291,9 @@ class SuperLeader:
         nbrs = [self.last_tick[n] for n in self.layout.neighbours(zone) if n in self.last_tick]
         own = self.last_tick.get(zone)
         if own is None and self.term > FIRST_TERM:
-            nbrs = [t + 1 for t in nbrs]
+            nbrs = [t + self._lease_rounds() for t in nbrs]
         if own is not None and self.tick_from.get(zone) != term:
-            own += 1  # its old leader's: it may have finished one more (the leader itself knows)
+            own += self.past.get(zone, 1)  # its old leader's: it may have run more (the leader itself knows)
         a.tick = max([-1 if own is None else own, *nbrs])
         return a
 
@@ -322,8 +324,17 @@ class SuperLeader:
                 if cur is None or (silent and cur[0] != VACANT and now >= self.grace_until + self.cfg.leader_timeout_ms):
                     out.append(self._name(z, VACANT, now))
                 continue
+            # a silent leader may have run rounds we did not hear of while its
+            # lease ran (summaries get lost): as many as fit in a lease (sweep
+            # seed 7422: its successor ran round 46 of zone 8 again)
+            self.past[z] = self._lease_rounds() if silent and cur is not None and cur[0] != VACANT else 1
             out.append(self._name(z, min(cands)[1], now))
         return out
+
+    def _lease_rounds(self) -> int:
+        """Rounds a leader can run under one lease: rounds open at least
+        round_ms apart when nobody moves, and a move takes a robot's step."""
+        return math.ceil(self.cfg.lease_ms / self.cfg.round_ms) + 1
 
     def _nearest_leader(self, zone: int, now: float) -> int | None:
         """The live leader of the zone nearest to ``zone`` (zone hops, then id)."""
