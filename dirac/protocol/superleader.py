@@ -12,7 +12,8 @@ leases only while it hears from more than half of the roster (the home
 populations of the fresh zone summaries, plus leaderless robots' reports),
 so a super-leader cut off in a minority stops, and so do its zone leaders
 (``lease_ms`` later); without a majority for ``election_ms / 2`` it
-abdicates for good (the others may be electing its successor). A new super-leader waits ``lease_ms`` +
+abdicates for good (the others may be electing its successor). A new
+super-leader waits ``lease_ms`` +
 ``confidence_ms`` before acting, by which time every lease it did not
 grant has run out.
 
@@ -284,9 +285,9 @@ class SuperLeader:
         # past its old leader's last round (it may have finished one more),
         # and on its neighbours' clock. After a failover, a zone this
         # super-leader never heard of (cut off with a leader it does not
-        # know) may have run one round past its neighbours (it opens k+1 once
-        # they finished k): it starts past that (sweep seed 6686: round 25
-        # run twice). Not otherwise: a zone a round ahead of its neighbours
+        # know) may have run a lease's rounds past what its neighbours were
+        # last heard at: it starts past that (sweep seeds 6686, 4729, 9016:
+        # rounds run twice). Not otherwise: a zone ahead of its neighbours
         # stays so, and robots in both are out of step.
         nbrs = [self.last_tick[n] for n in self.layout.neighbours(zone) if n in self.last_tick]
         own = self.last_tick.get(zone)

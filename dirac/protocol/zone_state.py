@@ -96,7 +96,7 @@ class ZoneState:
         when its robot dies, leaves the zone's band or stops migrating."""
         for job_id, a in list(self.assigned.items()):
             if job_id >= 0:
-                if a.robot_id in listed and a.tick < tick and a.robot_id != NO_HOLDER:
+                if a.robot_id in listed and a.tick < tick:  # (NO_HOLDER is never listed)
                     self.assigned[job_id] = assignment(a.zone, a.term, tick, job_id, a.robot_id, a.cell,
                                                        a.priority, a.cost)
                 elif (a.robot_id in self.declared or a.robot_id == NO_HOLDER) and tick - a.tick >= lease:
