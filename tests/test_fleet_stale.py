@@ -12,6 +12,8 @@ import dataclasses
 
 import dirac_msgs as m
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dirac.jobs_stream import random_jobs
 from dirac.protocol.config import ProtocolConfig
@@ -37,7 +39,7 @@ def assignment(super_term: int, zone: int, leader: int, term: int) -> m.leader_a
 
 
 def state(n: Node) -> dict:
-    keep = ("leaders", "terms", "vacant", "handover", "super_term_seen", "subs", "stable", "_key")
+    keep = ("leaders", "terms", "named_by", "vacant", "handover", "super_term_seen", "subs", "stable", "_key")
     return copy.deepcopy({k: getattr(n, k) for k in keep} | {"leading": sorted(n.leading)})
 
 
@@ -62,6 +64,32 @@ def test_a_stale_assignment_changes_nothing_and_a_newer_one_is_not_stale() -> No
     other = assignment(2, 1, 7, 12)  # zone 1, led by robot 7
     n.handle_msg("DIRAC_LEADER", other, 2.0)
     assert stale_assignment(n, other)  # heard once: its repeats change nothing here
+
+
+ASSIGNMENTS = st.builds(
+    lambda sup, zone, leader, seq, by: assignment(sup + by, zone, leader, (sup << 24) | seq),
+    st.integers(1, 3), st.integers(0, 1), st.sampled_from([1, 2, 7, -1]), st.integers(1, 3), st.integers(0, 1))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(ASSIGNMENTS, min_size=1, max_size=12))
+def test_stale_means_unchanged_and_stays_stale(seq: list[m.leader_assignment_t]) -> None:
+    """Any order of assignments, re-announcements by later super-leaders
+    among them (``by``: a leader term learnt from an earlier one): one the
+    shortcut would park changes nothing when handled, and stays parkable
+    whatever comes after."""
+    n = Node(1, 9, GRID, LAYOUT, ProtocolConfig(), ZonePlanner(GRID, LAYOUT), path_cost(Distances(GRID)), 3)
+    n.start(0.0)
+    parked: list[m.leader_assignment_t] = []
+    for i, a in enumerate(seq):
+        if stale_assignment(n, a):
+            before = state(n)
+            n.handle_msg("DIRAC_LEADER", a, 1.0 + i)
+            assert state(n) == before
+            parked.append(a)
+        else:
+            n.handle_msg("DIRAC_LEADER", a, 1.0 + i)
+        assert all(stale_assignment(n, p) for p in parked)
 
 
 def test_parked_events_are_taken_once_and_only_when_later() -> None:

@@ -79,9 +79,12 @@ def run_round(ldr, now, states, moves=None, pace=True):
 
 def test_a_round_tick_states_snapshot_acks_done():
     ldr = started_leader()
-    sn, out = run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)], pace=False)  # members: not paced
+    t0 = ldr.opened_at
+    sn, out = run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)], pace=False)
     assert [s.robot_id for s in sn.states] == [1, 2] and sn.tick == 0 and sn.term == TERM
     assert msgs(out, "ROUND_DONE")[0].tick == 0
+    assert ldr.phase == WAIT  # rounds open round_ms apart, moves or not (a bound: rounds_seen.py)
+    ldr.on_timer(t0 + CFG.round_ms)
     assert ldr.phase == COLLECT and ldr.tick == 1  # the neighbour is vacant: the next round opens
     assert ldr.expected == {1, 2}
 
@@ -230,6 +233,7 @@ def test_a_robot_heard_too_late_for_a_round_is_expected_in_the_next():
     assert [s.robot_id for s in sn.states] == [1]
     ldr.handle("DB_UPDATE", state(4, 17, 0), t0 + CFG.join_wait_ms + 1)  # robot 4, never heard of
     ldr.handle("TICK_ACK", ack(1, 0, sn.digest, 9), t0 + 20)
+    ldr.on_timer(t0 + CFG.round_ms)
     assert ldr.phase == COLLECT and 4 in ldr.expected
     out = ldr.handle("DB_UPDATE", state(1, 9, 1), ldr.opened_at)
     (sn,) = msgs(out + ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms), "SNAPSHOT")  # robot 4 silent

@@ -123,3 +123,54 @@ def test_a_super_leader_hearing_of_a_leader_a_later_one_named_steps_down():
     old = m.lease_t()
     old.super_term, old.zone, old.leader_id, old.leader_term = 1, 0, 1, 10
     assert n.handle("DIRAC_LEASE", old.encode(), 3.0) == []  # its own old leases count no more
+
+
+def assign(zone, leader, term, super_term, tick=-1):
+    a = m.leader_assignment_t()
+    a.super_term, a.zone, a.leader_id, a.leader_term, a.tick = super_term, zone, leader, term, tick
+    return a.encode()
+
+
+def test_a_later_super_leader_overrules_an_earlier_ones_naming_even_with_a_lower_term():
+    """Super-leader 4 named robot 2 twice (terms 9, 10); robot 2 heard only
+    the first, and super-leader 5 learnt term 9 from its summaries: robot 1,
+    which heard term 10, must follow term 9 (sweep seed 3971)."""
+    n = node(robot=1)
+    n.start(0.0)
+    t9, t10 = (4 << 24) | 9, (4 << 24) | 10
+    n.handle("DIRAC_LEADER", assign(0, 2, t9, 4), 1.0)
+    n.handle("DIRAC_LEADER", assign(0, 2, t10, 4), 2.0)
+    assert n.leaders[0] == (2, t10)
+    n.handle("DIRAC_LEADER", assign(0, 2, t9, 4), 3.0)  # super-leader 4 again: older
+    assert n.leaders[0] == (2, t10)
+    n.handle("DIRAC_LEADER", assign(0, 2, t9, 5), 4.0)
+    assert n.leaders[0] == (2, t9) and n.named_by[0] == 5
+    n.handle("DIRAC_LEADER", assign(0, 2, t10, 4), 5.0)  # the old naming, late: stale
+    assert n.leaders[0] == (2, t9)
+
+
+def test_a_same_term_reannounced_by_a_later_super_leader_is_endorsed_not_retaken():
+    n = node(robot=1)
+    n.start(0.0)
+    t9, t10 = (4 << 24) | 9, (4 << 24) | 10
+    n.handle("DIRAC_LEADER", assign(0, 2, t10, 4), 1.0)
+    n.handle("DIRAC_LEADER", assign(0, 2, t10, 5), 2.0)
+    assert n.leaders[0] == (2, t10) and n.named_by[0] == 5 and n.super_term_seen == 5
+    n.handle("DIRAC_LEADER", assign(0, 2, t9, 5), 3.0)  # super-leader 5's older word, reordered
+    assert n.leaders[0] == (2, t10)
+
+
+def test_named_with_no_floor_after_a_failover_it_starts_past_what_the_zone_can_have_run():
+    """The super-leader knew nothing of the zone: the zone was heard at
+    round 46 at t = 1000 ms, rounds open round_ms apart, so by t = 3600 ms
+    anyone can have opened rounds up to 46 + 26 + 1 (sweep seed 7630)."""
+    n = node(robot=1, cell=9)
+    n.start(0.0)
+    n.agent.seen.saw(0, 46, 1000.0)
+    n.handle("DIRAC_LEADER", assign(0, 1, (3 << 24) | 1, 3), 3600.0)
+    assert n.leading[0].tick == 46 + 26 + 1 + 1  # recovery: the round after the floor
+    first = node(robot=1, cell=9)  # in the first term, -1 is the fleet's start
+    first.start(0.0)
+    first.agent.seen.saw(0, 46, 1000.0)
+    first.handle("DIRAC_LEADER", assign(0, 1, (1 << 24) | 1, 1), 3600.0)
+    assert first.leading[0].tick == 0

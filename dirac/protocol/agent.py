@@ -26,6 +26,7 @@ from ..world.zones import ZoneLayout
 from .agent_state import to_message
 from .config import ProtocolConfig
 from .io import Move, Output, Persist, publish
+from .rounds_seen import RoundsSeen
 from .jobs import CostFn, choose_bids
 from .planner import ZonePlanner
 from .snapshot import intact, newer
@@ -69,6 +70,7 @@ class Agent:
         self.latest: dict[int, m.zone_snapshot_t] = {}
         self.last_acks: dict[int, m.tick_ack_t] = {}
         self.heard: dict[int, float] = {}
+        self.seen = RoundsSeen(config.round_ms)  # zone -> latest round heard of, and when
         self.next_report = now + config.leader_timeout_ms
         self.restarted = incarnation > 0
         self.joining: set[int] = set()  # zones not yet answering our join
@@ -133,6 +135,7 @@ class Agent:
         if t.zone not in self.memberships() or not self._from_leader(t.zone, t.leader_id, t.term):
             return []
         self.heard[t.zone] = now
+        self.seen.saw(t.zone, t.tick, now)
         self.joining.discard(t.zone)
         if self.moving is not None:
             return []  # answered after the move, from the next tick's retransmission
@@ -211,6 +214,7 @@ class Agent:
         if not self._from_leader(z, snap.leader_id, snap.term) or not intact(snap):
             return []
         self.heard[z] = now
+        self.seen.saw(z, snap.tick, now)
         if newer(snap, self.latest.get(z)):
             self.latest[z] = snap
         if snap.tick < self.k:  # a retransmission: our ack may have been lost

@@ -65,7 +65,6 @@ class ZoneLeader:
         self.snapshot: m.zone_snapshot_t | None = latest
         self._early: dict[int, m.agent_state_t] = {}  # states for the next round, come early
         self.joined: dict[int, Cell] = {}  # restarted robots that asked to join -> their cell
-        self.still = True  # nobody moved in the last round: the next opens round_ms after it
         self.opened_at = now
         self.stopped = False
         self.unleased = False  # a decision waits for a lease
@@ -211,7 +210,6 @@ class ZoneLeader:
                 z.cells[r] = frozenset((s.cell,))
         if timed_out:
             self.stats["timeouts"] += 1
-        self.still = not any(a.result == m.tick_ack_t.MOVED for a in self.acks.values())
         for r in [r for r, cells in z.cells.items()
                   if r not in z.declared and not any(self.layout.in_band(self.zone, c) for c in cells)]:
             del z.cells[r]  # left the zone
@@ -225,8 +223,10 @@ class ZoneLeader:
         waits for one."""
         if self.phase != WAIT or self.stopped:
             return []
+        # rounds open round_ms apart (moves take a step anyway): a bound on
+        # the rounds a leader cut off can have run (see rounds_seen.py)
         paced = self.opened_at + self.cfg.round_ms
-        if now < paced and self.still:  # (moves take a step: they pace the other rounds, in step)
+        if now < paced:
             self.resend_at = min(self.resend_at, paced)  # on_timer tries again then
             return []
         # every neighbour not declared vacant must have finished this round: one

@@ -49,6 +49,7 @@ class Node:
         self.roster, self.balance = roster, balance
         self.leaders: dict[int, tuple[int, int]] = {}  # zone -> (leader, term), VACANT zones left out
         self.terms: dict[int, int] = {}  # zone -> highest leader term seen
+        self.named_by: dict[int, int] = {}  # zone -> the super term that named the leader we follow
         self.vacant: set[int] = set()  # zones declared vacant (by their latest assignment)
         # zone -> (the last snapshot it decided as the zone's leader, until when it offers it
         # to the zone's next leader): an outsider leader's zone state has no other holder
@@ -191,15 +192,39 @@ class Node:
                 return self.super.on_report(msg, now)
         return []
 
-    def _on_leader(self, a: m.leader_assignment_t, now: float) -> list[Output]:
-        if a.super_term < self.super_term_seen or a.leader_term <= self.terms.get(a.zone, -1):
+    def ignores(self, a: m.leader_assignment_t) -> bool:
+        """Would handling ``a`` change nothing? (The simulator parks such
+        deliveries: see sim/stale.py. Once true for an assignment, it stays
+        true: the super term seen only grows, and so do the zone's terms
+        under one super-leader.)"""
+        if a.super_term < self.super_term_seen:
+            return True
+        if a.leader_term == self.terms.get(a.zone, -1):
             mine = self.leading.get(a.zone)
-            if mine is not None and a.leader_term == mine.term and a.super_term == self.super_term_seen \
-                    and a.super_term > FIRST_TERM:  # after a failover: rounds it may not know of
-                return mine.raise_floor(a.tick, now)  # re-announced: its floor may have moved on
+            reannounced = mine is not None and mine.term == a.leader_term and a.super_term > FIRST_TERM
+            return a.super_term <= self.named_by.get(a.zone, -1) and not reannounced
+        return self._older(a)
+
+    def _older(self, a: m.leader_assignment_t) -> bool:
+        """A lower leader term than the one we follow, from no later super-leader.
+        A later super-leader overrules an earlier one's naming even with a
+        lower term: it re-announces the leader it learnt of, not knowing that
+        its predecessor named another whose assignment was lost (sweep seed
+        3971: robot 0 followed a term of zone 8 nobody led, for ever)."""
+        return a.leader_term < self.terms.get(a.zone, -1) and a.super_term <= self.named_by.get(a.zone, -1)
+
+    def _on_leader(self, a: m.leader_assignment_t, now: float) -> list[Output]:
+        if a.super_term < self.super_term_seen or self._older(a):
+            return []
+        if a.leader_term == self.terms.get(a.zone, -1):  # the leader we follow, (re-)endorsed
+            self.super_term_seen = max(self.super_term_seen, a.super_term)
+            self.named_by[a.zone] = max(self.named_by.get(a.zone, -1), a.super_term)
+            mine = self.leading.get(a.zone)
+            if mine is not None and mine.term == a.leader_term and a.super_term > FIRST_TERM:
+                return mine.raise_floor(a.tick, now)  # after a failover: rounds it may not know of
             return []
         self.super_term_seen = max(self.super_term_seen, a.super_term)
-        self.terms[a.zone] = a.leader_term
+        self.terms[a.zone], self.named_by[a.zone] = a.leader_term, a.super_term
         old = self.leading.pop(a.zone, None)
         if old is not None:
             old.stop()
@@ -220,11 +245,21 @@ class Node:
                 start = own[0]
             self.leading[a.zone] = ZoneLeader(
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
-                start, max(self.agent.committed, a.tick), now, lambda: self.agent.cell,
+                start, max(self.agent.committed, self._floor(a, now)), now, lambda: self.agent.cell,
                 vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
             )
             self.handover.pop(a.zone, None)
         return []
+
+    def _floor(self, a: m.leader_assignment_t, now: float) -> int:
+        """Where a new leader starts. After a failover, a super-leader that has
+        heard nothing of the zone nor of its neighbours names it with no floor
+        (-1): its last leader, cut off, may have run rounds nobody else heard
+        of, so we start past all it can have run since we last heard of the
+        zone (sweep seed 7630: round 47 of zone 2 run twice)."""
+        if a.tick < 0 and a.super_term > FIRST_TERM:
+            return self.agent.seen.bound(a.zone, now)
+        return a.tick
 
     def _maybe_become_super(self, now: float) -> None:
         v = self.voter

@@ -20,22 +20,13 @@ from dataclasses import dataclass
 import dirac_msgs as m
 
 from ..protocol.node import Node
-from ..protocol.superleader import FIRST_TERM
 
 Event = tuple  # (time, seq, dst, channel, data, msg), FleetSim's event queue entry
 
 
 def stale_assignment(node: Node, a: m.leader_assignment_t) -> bool:
-    """``Node._on_leader``'s guard: True when handling ``a`` changes nothing.
-    A re-announcement to the zone's own leader is delivered (it may raise
-    the leader's floor); a node that does not lead the zone in that term
-    now never will (a term is taken when first heard, or never)."""
-    if a.super_term < node.super_term_seen:
-        return True
-    if a.leader_term <= node.terms.get(a.zone, -1):
-        mine = node.leading.get(a.zone)
-        return mine is None or mine.term != a.leader_term or a.super_term <= FIRST_TERM
-    return False
+    """True when handling ``a`` changes nothing (``Node.ignores``)."""
+    return node.ignores(a)
 
 
 @dataclass
