@@ -49,18 +49,14 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (6 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
-# All slow, not stuck: given 1000 ticks they finish, at ticks 192, 153, 162,
-# 172, 163 and 160 (a silent leader's successor starts a lease's rounds on;
-# 127: a leader named after a failover starts past all the zone can have
-# run since it last heard of it, rounds_seen.py).
+# (3 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# All slow, not stuck: given 1000 ticks they finish, at ticks 159, 154 and
+# 159 (seeds 5 and 478: both super-leaders crashed, restarts late; a
+# successor starts a lease's rounds on, and its neighbours wait for it).
 KNOWN: dict[int, str] = {
     5: 'unfinished: 2/3 jobs done in 150 ticks',
-    106: 'unfinished: 2/3 jobs done in 150 ticks',
-    127: 'unfinished: 2/3 jobs done in 150 ticks',
-    198: 'unfinished: 2/3 jobs done in 152 ticks',
+    207: 'unfinished: 2/3 jobs done in 150 ticks',
     478: 'unfinished: 2/3 jobs done in 150 ticks',
-    493: 'unfinished: 2/3 jobs done in 150 ticks',
 }
 
 

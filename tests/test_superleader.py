@@ -191,6 +191,24 @@ def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
     assert (a.zone, a.leader_id) == (4, 14) and a.leader_term > 50 and a.tick >= 40
 
 
+def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():
+    """Zone 1's leader was just named to start past round 47 (a lease's
+    rounds on): it waits at 47-48 for zone 4, which is at 40 and leased, not
+    named afresh. Once zone 1 runs past the round after its floor, zone 4
+    has finished that round: a zone 4 summary far behind is then stale."""
+    sl = SuperLeader(0, 2, 10, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    sl.elected_at = -1e9
+    sl.floors[1], sl.last_tick[1] = 47, 48
+    sl.leaders[1], sl.leaders[4] = (11, 50), (14, 60)
+    s = summary(4, 14, 60, t, pop=6)
+    s.tick = 40
+    assert msgs(sl.on_summary(s, t), "LEASE") and not msgs(sl.on_summary(s, t), "DIRAC_LEADER")
+    sl.last_tick[1] = 49
+    (a,) = msgs(sl.on_summary(s, t), "DIRAC_LEADER")
+    assert a.zone == 4 and a.leader_term > 60
+
+
 @pytest.mark.parametrize("own, nbrs, floor", [
     (None, (24, 20), 24 + LEASE_ROUNDS),  # never heard of: a lease's rounds past the neighbour furthest on
     (30, (24,), 31),  # its own last round (it may have finished one more)

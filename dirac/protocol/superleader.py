@@ -179,6 +179,7 @@ class SuperLeader:
         self.last_tick: dict[int, int] = {}  # zone -> latest round it heard of (a new leader starts past it)
         self.tick_from: dict[int, int] = {}  # zone -> the leader term whose summary gave last_tick
         self.past: dict[int, int] = {}  # zone -> rounds its old leader may have run unheard of
+        self.floors: dict[int, int] = {}  # zone -> the round its leader was named to start past
         self.seq = 0
         self.unconfident_since: float | None = None
         self.abdicated = False  # cut off long enough for an election elsewhere: never act again
@@ -220,7 +221,10 @@ class SuperLeader:
             self.better[s.zone] = 0
         if now < self.grace_until or not self.confident(now) or self.better[s.zone] >= self.cfg.hysteresis:
             return []
-        ahead = [self.last_tick[n] for n in self.layout.neighbours(s.zone) if n in self.last_tick]
+        # a neighbour no further than the round after its floor is ahead by
+        # its naming, not by rounds this zone ran (it waits for this zone)
+        ahead = [t for n in self.layout.neighbours(s.zone)
+                 if (t := self.last_tick.get(n, -1)) > self.floors.get(n, -1) + 1]
         if ahead and s.tick < max(ahead) - STALE_TICKS:
             # a leader cut off while its zone went on under another (since
             # lost, with the old super-leader): it would run those rounds
@@ -366,7 +370,9 @@ class SuperLeader:
         self.wanted.pop(zone, None)
         self.better[zone] = 0
         self.stats["leader_changes"] += 1
-        return publish("DIRAC_LEADER", self._assignment(zone, leader, term))
+        a = self._assignment(zone, leader, term)
+        self.floors[zone] = a.tick
+        return publish("DIRAC_LEADER", a)
 
     def _balance(self, now: float) -> list[Output]:
         fresh = {z: s for z, (s, t) in self.summaries.items() if now - t <= 2 * self.cfg.confidence_ms}
