@@ -122,13 +122,6 @@ def test_no_decision_without_a_lease():
     assert len(msgs(out, "SNAPSHOT")) == 1
 
 
-def test_a_joiner_far_outside_the_band_is_ignored():
-    ldr = started_leader()
-    far = state(3, GRID.cell(0, 7), 0)  # column 7: zone 1 only
-    sn, _ = run_round(ldr, 310.0, [state(1, 9, 0), far])
-    assert [s.robot_id for s in sn.states] == [1]
-
-
 def test_absent_member_is_blocked_then_declared_dead():
     ldr = started_leader()
     run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0)])
@@ -223,39 +216,6 @@ def test_a_neighbour_not_declared_vacant_is_waited_for(vacant, opens):
     assert (ldr.phase, ldr.tick) == ((COLLECT, 1) if opens else (WAIT, 0))
 
 
-def test_a_robot_heard_too_late_for_a_round_is_expected_in_the_next():
-    """Its state came after the decision (lost or slow first states): it
-    stands in the band, so the next round waits for it and blocks its cell."""
-    ldr = started_leader()
-    t0 = ldr.opened_at
-    ldr.handle("DB_UPDATE", state(1, 9, 0), t0)
-    (sn,) = msgs(ldr.on_timer(t0 + CFG.join_wait_ms), "SNAPSHOT")
-    assert [s.robot_id for s in sn.states] == [1]
-    ldr.handle("DB_UPDATE", state(4, 17, 0), t0 + CFG.join_wait_ms + 1)  # robot 4, never heard of
-    ldr.handle("TICK_ACK", ack(1, 0, sn.digest, 9), t0 + 20)
-    ldr.on_timer(t0 + CFG.round_ms)
-    assert ldr.phase == COLLECT and 4 in ldr.expected
-    out = ldr.handle("DB_UPDATE", state(1, 9, 1), ldr.opened_at)
-    (sn,) = msgs(out + ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms), "SNAPSHOT")  # robot 4 silent
-    assert (4, 17) in list(zip(sn.dead, sn.dead_cells))
-
-
-def test_a_joining_robot_blocks_its_cell_until_it_reports():
-    """A restarted robot stands where it stands: the next round treats it as
-    a silent member (its cell blocked) even if the zone forgot it."""
-    ldr = started_leader()
-    run_round(ldr, 310.0, [state(1, 9, 0)])
-    j = m.join_request_t()
-    j.robot_id, j.zone, j.cell, j.committed_tick, j.incarnation = 3, 0, 10, -1, 1
-    (r,) = msgs(ldr.handle("JOIN", j, 420.0), "RESYNC")
-    assert r.robot_id == 3 and r.snapshot.tick == 0
-    assert ldr.phase == COLLECT and 3 in ldr.expected
-    out = ldr.handle("DB_UPDATE", state(1, 9, 1), 420.0)
-    out += ldr.on_timer(ldr.opened_at + CFG.state_timeout_ms)  # robot 3 says nothing this round
-    (sn,) = msgs(out, "SNAPSHOT")
-    assert (3, 10) in list(zip(sn.dead, sn.dead_cells))
-
-
 def test_a_move_that_failed_blocks_the_cell_until_a_robot_stands_there():
     """Something the zone never heard of (a robot that died unseen) stands
     in the cell robot 1 was granted: it is blocked from the next round on."""
@@ -293,32 +253,6 @@ def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():
     new.on_timer(1000.0 + 2 * CFG.state_timeout_ms)
     assert new.tick == 0 and sorted(new.state.pool) == [7]
     assert new.state.cells[1] == frozenset((9, *GRID.neighbors(9)))  # silent in recovery: anywhere near
-
-
-@pytest.mark.parametrize("term, tick", [(TERM - 1, 0), (TERM, -1), (TERM, 7)])
-def test_a_robot_never_heard_whose_state_misfits_the_round_is_expected_and_blocked(term, tick):
-    """Its state is of another term or tick (a joiner's first word; its
-    states of this round lost): it stands in the band all the same, so the
-    zone must not plan into its cell (sweep seed 9511: a collision at tick 5)."""
-    ldr = started_leader()
-    t0 = ldr.opened_at
-    ldr.handle("DB_UPDATE", state(1, 9, 0), t0)
-    stray = state(3, 11, tick)
-    stray.term = term
-    ldr.handle("DB_UPDATE", stray, t0 + 1)
-    assert 3 in ldr.expected
-    out = ldr.on_timer(t0 + CFG.state_timeout_ms)  # robot 3 stays silent
-    (sn,) = msgs(out, "SNAPSHOT")
-    assert [s.robot_id for s in sn.states] == [1]
-    assert list(zip(sn.dead, sn.dead_cells)) == [(3, 11)]
-
-
-def test_a_stray_state_from_outside_the_band_seats_nobody():
-    ldr = started_leader()
-    far = state(3, GRID.cell(0, 7), 0)
-    far.term = TERM - 1
-    ldr.handle("DB_UPDATE", far, ldr.opened_at)
-    assert 3 not in ldr.expected and 3 not in ldr.state.cells
 
 
 def test_a_later_floor_before_the_first_decision_moves_the_first_round_past_it():

@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Publish
-from dirac.protocol.superleader import VACANT, SuperLeader, Vote, Voter
+from dirac.protocol.superleader import STALE_TICKS as STALE, VACANT, SuperLeader, Vote, Voter
 from dirac.protocol.wire import decode
 from dirac.world.zones import ZoneLayout
 
@@ -189,6 +189,23 @@ def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
     assert msgs(out, "LEASE") == []
     (a,) = msgs(out, "DIRAC_LEADER")
     assert (a.zone, a.leader_id) == (4, 14) and a.leader_term > 50 and a.tick >= 40
+
+
+def test_a_leader_named_afresh_starts_on_its_neighbours_clock_not_a_lease_past_its_own():
+    """An old election left zone 4 a lease's rounds to skip (its leader
+    then was silent): renaming the live, cut-off leader starts it past its
+    neighbours only, not a lease past its own last round."""
+    sl = SuperLeader(0, 2, 10, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    sl.elected_at = -1e9
+    sl.past[4] = LEASE_ROUNDS
+    for zone, tick in ((1, 40), (4, 38 - STALE)):
+        s = summary(zone, zone + 10, 50, t, pop=6)
+        s.tick = tick
+        sl.leaders[zone] = (zone + 10, 50)
+        out = sl.on_summary(s, t)
+    (a,) = msgs(out, "DIRAC_LEADER")
+    assert a.zone == 4 and a.tick == 40
 
 
 def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():

@@ -24,11 +24,12 @@ from ..planning.state import NO_GOAL, Eviction, RobotState
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from .agent_state import to_message
+from .agent_work import Work
 from .config import ProtocolConfig
 from .io import Move, Output, Persist, publish
-from .rounds_seen import RoundsSeen
 from .jobs import CostFn, choose_bids
 from .planner import ZonePlanner
+from .rounds_seen import RoundsSeen
 from .snapshot import intact, newer
 from .wire import zone_channel
 
@@ -47,7 +48,7 @@ class AgentDisk(NamedTuple):
     finished: tuple[int, ...]  # migrations carried out
 
 
-class Agent:
+class Agent(Work):
     def __init__(
         self, robot: int, cell: Cell, grid: Grid, layout: ZoneLayout, config: ProtocolConfig,
         planner: ZonePlanner, cost: CostFn, leaders: Mapping[int, tuple[int, int]],
@@ -295,52 +296,6 @@ class Agent:
                 out.append(publish(zone_channel(z, "TICK_ACK"), a))
         self._reset_round()
         return out
-
-    def _bookkeep(self, moved: bool, ev: Eviction | None, route: tuple[Cell, ...]) -> None:
-        if self.goal == NO_GOAL:
-            self.stuck = 0
-        else:
-            d = self.planner.distance(self.goal, self.cell)
-            if d < self.best:
-                self.best, self.stuck = d, 0
-            else:
-                self.stuck += 1
-        # an idle robot is where it wants to be: it never outranks one with work to do
-        self.waiting = 0 if self.cell == self.goal or self.goal == NO_GOAL else self.waiting + 1
-        self.evict = ev if not moved else None
-        if route:
-            route = route[1:] if route[0] == self.cell else ()
-        self.route = route
-        if self.status == S.ON_JOB and self.cell == self.goal and self.reporting is None:
-            self.reporting = self.job_id
-        if self.status == S.MIGRATING and self.layout.owner(self.cell) == self.layout.owner(self.goal):
-            self.finished.add(self.job_id)
-            self._idle()
-
-    def _idle(self) -> None:
-        self.goal, self.job_id, self.job_priority, self.status = NO_GOAL, -1, 0, S.IDLE
-        self.reporting, self.best, self.waiting, self.route = None, 1 << 30, 0, ()
-
-    def _take_assignments(self, snaps: list[m.zone_snapshot_t]) -> None:
-        for s in snaps:
-            mine = [a for a in s.assignments if a.robot_id == self.robot]
-            if self.job_id >= 0 and self.layout.owner(self.goal) == s.zone:
-                held = any(a.job_id == self.job_id for a in mine)
-                if not held:  # confirmed done, or taken from us while we were away
-                    if self.job_id in s.done_jobs:
-                        self.stats["jobs"] += 1
-                    self._idle()
-            if self.status != S.IDLE:
-                continue
-            for a in sorted(mine, key=lambda a: a.job_id, reverse=True):  # jobs before migrations
-                if a.job_id in s.done_jobs or a.job_id in self.finished:
-                    continue
-                self.goal, self.job_id, self.job_priority = a.cell, a.job_id, a.priority
-                self.status = S.ON_JOB if a.job_id >= 0 else S.MIGRATING
-                self.best, self.waiting, self.route = 1 << 30, 0, ()
-                if self.cell == self.goal and a.job_id >= 0:
-                    self.reporting = a.job_id
-                break
 
     # ----------------------------------------------------------- timers
     def next_deadline(self) -> float:

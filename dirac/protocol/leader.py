@@ -25,16 +25,15 @@ from ..world.zones import ZoneLayout
 from . import snapshot as snap_mod
 from .config import ProtocolConfig
 from .io import Output, Persist, publish
+from .leader_members import COLLECT, EXECUTE, RECOVER, WAIT, Membership
 from .snapshot import Blocked
 from .summary import zone_summary
 from .zone_jobs import ZoneJobs
 from .zone_state import ZoneState
 from .wire import zone_channel
 
-COLLECT, EXECUTE, WAIT, RECOVER = "collect", "execute", "wait", "recover"
 
-
-class ZoneLeader:
+class ZoneLeader(Membership):
     """Leader of one zone for one term."""
 
     def __init__(
@@ -292,83 +291,6 @@ class ZoneLeader:
         elif topic == "MANDATE" and msg.from_zone == self.zone:
             self.jobs.on_mandate(msg)
         return []
-
-    def _on_state(self, s: m.agent_state_t, now: float) -> list[Output]:
-        if s.term != self.term:
-            self._seat_unknown(s)
-            return []
-        self.last_heard[s.robot_id] = now
-        self.last_cell[s.robot_id] = s.cell
-        if s.tick < self.newest.get(s.robot_id, -1):
-            return []  # overtaken by a later state of the same robot
-        self.newest[s.robot_id] = s.tick
-        if not self.layout.in_band(self.zone, s.cell):  # it left the zone: nothing to block
-            z = self.state
-            for d in (z.cells, self.absent):
-                d.pop(s.robot_id, None)
-            z.declared.discard(s.robot_id)
-            if self.phase == COLLECT and s.robot_id in self.expected:
-                self.expected.discard(s.robot_id)
-                return self._decide(now) if self._ready(now) else []
-            return []
-        self.state.clear_obstacle(s.cell)  # a robot stands there: whatever blocked it is gone
-        if s.robot_id in self.state.declared:  # back from the dead: its report is the truth
-            self.state.declared.discard(s.robot_id)
-            self.absent.pop(s.robot_id, None)
-        if self.phase == RECOVER and s.tick == self.tick:
-            self.states[s.robot_id] = s
-            self._recovered_early(now)
-            return []
-        if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
-            self._early[s.robot_id] = s
-            return []
-        if self.phase != COLLECT or s.tick != self.tick:
-            self._seat_unknown(s)
-            return []
-        if s.robot_id not in self.expected and not self.layout.in_band(self.zone, s.cell):
-            return []
-        self.states[s.robot_id] = s
-        return self._decide(now) if self._ready(now) else []
-
-    def _seat_unknown(self, s: m.agent_state_t) -> None:
-        """A robot the zone has not heard of, whose state does not fit the
-        round (too late, another tick or term): it stands in the band all the
-        same, so from now on it is expected, and its cell blocked while silent."""
-        z = self.state
-        if s.robot_id in z.cells or s.robot_id in self.states or self.phase == RECOVER \
-                or not self.layout.in_band(self.zone, s.cell):
-            return
-        z.cells[s.robot_id] = frozenset((s.cell,))
-        if self.phase == COLLECT:
-            self.expected.add(s.robot_id)
-
-    def _on_join(self, j: m.join_request_t) -> list[Output]:
-        """A robot back from a restart: it stands at ``j.cell`` now, so that
-        cell is blocked (it counts as a silent member) until its first state
-        comes; then it gets the zone's snapshot to resume from."""
-        if self.grid.on_map(j.cell) and self.layout.in_band(self.zone, j.cell):
-            self.joined[j.robot_id] = j.cell
-            self._seat_joiners()
-        if self.snapshot is None or self.phase == RECOVER:
-            return []
-        r = m.resync_response_t()
-        r.robot_id, r.zone, r.leader_id, r.term, r.tick = j.robot_id, self.zone, self.me, self.term, self.snapshot.tick
-        r.accepted, r.snapshot = True, self.snapshot
-        return [publish(zone_channel(self.zone, "RESYNC"), r)]
-
-    def _seat_joiners(self) -> None:
-        if self.phase == RECOVER:
-            return  # the recovered state comes first (_end_recovery seats them)
-        z = self.state
-        for r, cell in sorted(self.joined.items()):
-            z.clear_obstacle(cell)  # it was the obstacle
-            if r not in self.states:
-                z.declared.discard(r)
-                self.absent.pop(r, None)
-                z.cells[r] = frozenset((cell,))
-                if self.phase == COLLECT:
-                    self.expected.add(r)
-        self.joined = {}
 
     def on_lease(self, lease: m.lease_t, now: float) -> list[Output]:
         if lease.zone == self.zone and lease.leader_id == self.me and lease.leader_term == self.term:

@@ -229,6 +229,8 @@ class SuperLeader:
             # a leader cut off while its zone went on under another (since
             # lost, with the old super-leader): it would run those rounds
             # again. No lease: it is named afresh, a new term on the clock
+            # (it knows its own rounds: one more for the other leader's)
+            self.past[s.zone] = 1
             return [self._name(s.zone, s.leader_id, now)]
         lease = m.lease_t()
         lease.super_term, lease.super_leader_id, lease.zone = self.term, self.me, s.zone
