@@ -49,10 +49,21 @@ GLOBAL_TOPICS: dict[str, type] = {
 }
 
 
+_MEMO_MAX = 1 << 16  # channel memos stop growing here (a fleet has zones x topics channels)
+_names: dict[tuple[int, str], str] = {}  # (zone, topic) -> channel
+_parsed: dict[str, tuple[int | None, str]] = {}  # channel -> (zone, topic), the protocol's channels only
+
+
 def zone_channel(zone: int, topic: str) -> str:
+    name = _names.get((zone, topic))
+    if name is not None:
+        return name
     if topic not in ZONE_TOPICS:
         raise ValueError(f"unknown zone topic {topic!r}")
-    return f"DIRAC_Z{zone}_{topic}"
+    name = f"DIRAC_Z{zone}_{topic}"
+    if len(_names) < _MEMO_MAX:
+        _names[(zone, topic)] = name
+    return name
 
 
 def zone_channels(zone: int) -> list[str]:
@@ -61,14 +72,22 @@ def zone_channels(zone: int) -> list[str]:
 
 def parse_channel(channel: str) -> tuple[int | None, str]:
     """'DIRAC_Z4_DB_UPDATE' -> (4, 'DB_UPDATE'); 'DIRAC_JOBS' -> (None, 'DIRAC_JOBS').
-    Raises KeyError for a channel that is not the protocol's."""
+    Raises KeyError for a channel that is not the protocol's. (Memoised:
+    called for every message received.)"""
+    hit = _parsed.get(channel)
+    if hit is not None:
+        return hit
     if channel in GLOBAL_TOPICS:
-        return None, channel
-    if channel.startswith("DIRAC_Z"):
+        hit = None, channel
+    elif channel.startswith("DIRAC_Z"):
         head, _, topic = channel[7:].partition("_")
         if head.isdigit() and topic in ZONE_TOPICS:
-            return int(head), topic
-    raise KeyError(channel)
+            hit = int(head), topic
+    if hit is None:
+        raise KeyError(channel)
+    if len(_parsed) < _MEMO_MAX:
+        _parsed[channel] = hit
+    return hit
 
 
 def type_of(channel: str) -> type:

@@ -22,11 +22,13 @@ Returned order: the first copies in ascending destination order, then the
 second copies in ascending destination order; deliver by ``time``.
 
 Determinism: every random number comes from one ``numpy.random.Generator``
-(PCG64) seeded by ``seed``, drawn vectorised: one ``random((fields, n))``
-call per send, a row of ``n`` numbers for each active field (delay, reorder,
-loss, dup, in that order); the same sequence of calls gives the same
-deliveries. A field whose fault is off draws nothing, so a fault-free link
-with a fixed delay draws nothing at all.
+(PCG64) seeded by ``seed``: ``fields x n`` numbers per send, a row of ``n``
+for each active field (delay, reorder, loss, dup, in that order); the same
+sequence of sends gives the same deliveries. A field whose fault is off
+draws nothing, so a fault-free link with a fixed delay draws nothing at
+all. The numbers are drawn ahead in blocks of ``DRAW_BLOCK`` (one numpy call
+per block, not per send): the generator's stream is the same, so the
+deliveries are exactly those of one ``random((fields, n))`` call per send.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ import numpy as np
 
 NodeId = int
 """Robots are 0..N-1; the job controller is -1."""
+
+DRAW_BLOCK = 1 << 16  # uniforms drawn ahead at once
 
 
 @dataclass(frozen=True)
@@ -134,6 +138,8 @@ class SimNetwork:
 
     def __init__(self, seed: int, link: LinkModel = LinkModel()) -> None:
         self._rng = np.random.Generator(np.random.PCG64(seed))
+        self._drawn = np.empty(0)  # uniforms drawn ahead; the next unused at _next
+        self._next = 0
         self._link = link
         self._subs: dict[str, set[int]] = {}
         self._node_channels: dict[int, set[str]] = {}
@@ -233,6 +239,16 @@ class SimNetwork:
 
     # -- sending ---------------------------------------------------------
 
+    def _uniforms(self, k: int) -> np.ndarray:
+        """The generator's next ``k`` uniforms on [0, 1) (a read-only view)."""
+        start, end = self._next, self._next + k
+        if end > len(self._drawn):
+            self._drawn = np.concatenate((self._drawn[start:], self._rng.random(max(DRAW_BLOCK, k))))
+            self._drawn.flags.writeable = False
+            start, end = 0, k
+        self._next = end
+        return self._drawn[start:end]
+
     def send(self, now: float, src: int, channel: str, data: bytes) -> list[Delivery]:
         """Publish ``data`` on ``channel``; the copies that will arrive."""
         times, dsts = self.send_arrays(now, src, channel, data)
@@ -267,7 +283,7 @@ class SimNetwork:
         me = i if i < n and ids[i] == src else -1
         # One draw for every active field, one row each: delay, reorder, loss, dup.
         rows = (span > 0.0) + (link.reorder > 0.0) + (link.loss > 0.0) + (link.dup > 0.0)
-        u = self._rng.random((rows, n))
+        u = self._uniforms(rows * n).reshape(rows, n)
         row = 0
         if span > 0.0:
             times = u[0] * span
