@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from dirac.sim.network import Delivery, LinkModel, SimNetwork
@@ -250,3 +251,33 @@ def test_send_arrays_gives_the_copies_of_send(link):
         times, dsts = b.send_arrays(float(k), k % 45, "c", b"xy")
         assert a.send(float(k), k % 45, "c", b"xy") == [Delivery(t, d, "c", b"xy") for t, d in zip(times, dsts)]
     assert a.stats == b.stats
+
+
+@pytest.mark.parametrize("link", [
+    LinkModel(), LinkModel(delay_ms=(2.0, 2.0)), LinkModel(loss=0.3), LinkModel(dup=0.2, reorder=0.3),
+    LinkModel(delay_ms=(0.5, 4.0), loss=0.2, dup=0.1, reorder=0.1, reorder_ms=7.0),
+])
+def test_send_numpy_is_send_arrays_as_arrays(link: LinkModel) -> None:
+    """The same draws, counts and copies, in the same order (the simulator's
+    fan-out to the whole fleet uses it), and the random stream drawn ahead in
+    blocks is the one a draw per send would give."""
+    a, b = SimNetwork(9, link), SimNetwork(9, link)
+    for net in (a, b):
+        for node in range(0, 40, 3):
+            net.subscribe(node, "DIRAC_LEADER")
+            net.subscribe(node + 1, "DIRAC_Z0_SNAPSHOT")
+    rng = np.random.default_rng(1)
+    for k in range(300):
+        ch = "DIRAC_LEADER" if k % 3 else "DIRAC_Z0_SNAPSHOT"
+        src = int(rng.integers(0, 40))
+        t1, d1 = a.send_arrays(float(k), src, ch, b"x" * k)
+        t2, d2 = b.send_numpy(float(k), src, ch, b"x" * k)
+        assert isinstance(t2, np.ndarray) and isinstance(d2, np.ndarray)
+        assert list(t1) == t2.tolist() and list(d1) == d2.tolist()
+    assert a.stats == b.stats
+    plain = np.random.Generator(np.random.PCG64(9))
+    c = SimNetwork(9, link)
+    c.subscribe(1, "C")
+    c.subscribe(2, "C")
+    for k in range(50):
+        assert c._uniforms(7 * k % 5 + 1).tolist() == plain.random(7 * k % 5 + 1).tolist()

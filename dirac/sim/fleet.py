@@ -40,7 +40,7 @@ from ..world.zones import ZoneLayout
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
 from .results import SimResult
-from .stale import Parked, stale_assignment
+from .stale import Parked, StaleMemo, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
@@ -87,6 +87,7 @@ class FleetSim:
         self.events: list = []  # (time, seq, dst, channel, data, msg)
         self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
         self.parked = Parked()  # deliveries not queued (share=True): see stale.py
+        self.stale = StaleMemo(self.n, 4 * len(sc.layout) + 64)  # who is known to find an assignment stale
         self._ctl_done = False  # controller.done(), recomputed after each controller call
         self._world_due: float | None = None  # world.next_event_time(), valid unless _world_dirty
         self._world_dirty = True  # set by a command or a poll (nothing else changes the world)
@@ -139,6 +140,7 @@ class FleetSim:
         self.crashed.discard(r)
         self.incarnation[r] += 1
         self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: restart robot {r}")
+        self.stale.forget(r)
         for ev in self.parked.take(r, self.last_event):  # a new node: what it would have been sent
             heapq.heappush(self.events, ev)
         self._spawn(r)
@@ -177,22 +179,36 @@ class FleetSim:
                 msg = None
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
+        if topic == "DIRAC_LEADER" and msg is not None:
+            self._publish_assignment(src, p.channel, p.data, msg)
+            return
         events, push, seq = self.events, heapq.heappush, self.seq
         channel, data = p.channel, p.data
         times, dsts = self.net.send_arrays(self.now, src, channel, data)  # copy k has seq seq + 1 + k
-        if topic == "DIRAC_LEADER" and msg is not None:
-            nodes, queued = self.nodes, set()
-            for i, dst in enumerate(dsts):
-                node = nodes.get(dst)
-                if node is None or not stale_assignment(node, msg):
-                    queued.add(i)
-                    push(events, (times[i], seq + 1 + i, dst, channel, data, msg))
-            self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
-        else:
-            for k, (t, dst) in enumerate(zip(times, dsts), seq + 1):
-                push(events, (t, k, dst, channel, data, msg))
-        seq += len(times)
-        self.seq = seq
+        for k, (t, dst) in enumerate(zip(times, dsts), seq + 1):
+            push(events, (t, k, dst, channel, data, msg))
+        self.seq = seq + len(times)
+
+    def _publish_assignment(self, src: int, channel: str, data: bytes, msg) -> None:
+        """A leader assignment to the whole fleet: only the copies that may
+        change their receiver are queued, the others parked (stale.py)."""
+        events, push, seq, nodes = self.events, heapq.heappush, self.seq, self.nodes
+        times, dsts = self.net.send_numpy(self.now, src, channel, data)  # copy k has seq seq + 1 + k
+        known = self.stale.known(msg)
+        if len(dsts) and 0 <= dsts.min() and dsts.max() < self.n:
+            maybe = np.flatnonzero(~known[dsts])
+        else:  # (not robots only: check every copy)
+            maybe = np.arange(len(dsts))
+        queued = set()
+        for i, dst, t in zip(maybe.tolist(), dsts[maybe].tolist(), times[maybe].tolist()):
+            node = nodes.get(dst)
+            if node is None or not stale_assignment(node, msg):
+                queued.add(i)
+                push(events, (t, seq + 1 + i, dst, channel, data, msg))
+            elif 0 <= dst < self.n:
+                known[dst] = True
+        self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
+        self.seq = seq + len(times)
 
     def _observe(self, topic: str, p: Publish, msg) -> None:
         """The simulator's own view of what was said: invariants and counts
@@ -293,6 +309,8 @@ class FleetSim:
             if node is None:
                 continue
             out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
+            if channel == "DIRAC_LEADER" and msg is not None and stale_assignment(node, msg):
+                self.stale.known(msg)[dst] = True  # handled: from now on stale for this node
             self._apply(dst, out)
             touched.add(dst)
         while self.timers and self.timers[0][0] <= now:

@@ -126,11 +126,21 @@ def _deliveries(times, dsts, channel: str, data: bytes) -> list[Delivery]:
 _tuple_new = tuple.__new__
 
 
-class _Targets(NamedTuple):
+class _Targets:
     """The subscribers one sender's group reaches on a channel (cached)."""
 
-    ids: tuple[int, ...]
-    cut: int
+    __slots__ = ("ids", "cut", "_array")
+
+    def __init__(self, ids: tuple[int, ...], cut: int) -> None:
+        self.ids, self.cut = ids, cut
+        self._array: np.ndarray | None = None
+
+    def array(self) -> np.ndarray:
+        """``ids`` as a read-only int64 array (made when first asked for)."""
+        if self._array is None:
+            self._array = np.array(self.ids, dtype=np.int64)
+            self._array.flags.writeable = False
+        return self._array
 
 
 class SimNetwork:
@@ -258,6 +268,15 @@ class SimNetwork:
         """As :meth:`send` (the same draws and counts), the copies as their
         arrival times and destinations, in the same order: no tuple per copy
         for a caller that drops most of them."""
+        return self._send(now, src, channel, data, False)
+
+    def send_numpy(self, now: float, src: int, channel: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`send_arrays` (the same draws, counts and order), as numpy
+        arrays (float64 times, int64 destinations): for a fan-out to a whole
+        fleet whose copies the caller mostly drops."""
+        return self._send(now, src, channel, data, True)
+
+    def _send(self, now: float, src: int, channel: str, data: bytes, arrays: bool):
         stats = self.stats
         size = len(data)
         stats.messages += 1
@@ -270,14 +289,14 @@ class SimNetwork:
         ids = targets.ids
         n = len(ids)
         if n == 0:
-            return [], ()
+            return (np.empty(0), np.empty(0, dtype=np.int64)) if arrays else ([], ())
         link = self._link
         lo, hi = link.delay_ms
         span = hi - lo
         first = now + lo
         if span == 0.0 and link.loss == 0.0 and link.dup == 0.0 and link.reorder == 0.0:
             stats.deliveries += n
-            return [first] * n, ids
+            return (np.full(n, first), targets.array()) if arrays else ([first] * n, ids)
 
         i = bisect_left(ids, src)
         me = i if i < n and ids[i] == src else -1
@@ -304,12 +323,14 @@ class SimNetwork:
             row += 1
             if me >= 0:
                 keep[me] = True
-        time_list = times.tolist()
-        if keep is None:
-            out_t, out_d = time_list, ids
+        if arrays:
+            out_t, out_d = (times, targets.array()) if keep is None else (times[keep], targets.array()[keep])
+        elif keep is None:
+            out_t, out_d = times.tolist(), ids
         else:
             kept = keep.tolist()
-            out_t, out_d = list(compress(time_list, kept)), list(compress(ids, kept))
+            out_t, out_d = list(compress(times.tolist(), kept)), list(compress(ids, kept))
+        if keep is not None:
             stats.lost += n - len(out_t)
         if link.dup > 0.0:
             d = u[row]
@@ -321,8 +342,12 @@ class SimNetwork:
             again = np.flatnonzero(twice)
             if len(again):
                 later = times[again] + lo + span * (d[again] / link.dup)
-                out_t = list(out_t) + later.tolist()
-                out_d = list(out_d) + [ids[j] for j in again.tolist()]
+                if arrays:
+                    out_t = np.concatenate((out_t, later))
+                    out_d = np.concatenate((out_d, targets.array()[again]))
+                else:
+                    out_t = list(out_t) + later.tolist()
+                    out_d = list(out_d) + [ids[j] for j in again.tolist()]
                 stats.duplicated += len(again)
         stats.deliveries += len(out_t)
         return out_t, out_d
