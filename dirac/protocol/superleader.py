@@ -39,6 +39,7 @@ import dirac_msgs as m
 
 from ..world.zones import ZoneLayout
 from .config import ProtocolConfig
+from .heard import Heard
 from .io import Output, publish
 from .wire import zone_channel
 
@@ -170,6 +171,7 @@ class SuperLeader:
         self.summaries: dict[int, tuple[m.zone_summary_t, float]] = {}
         self.reports: dict[int, dict[int, tuple[int, float]]] = {}
         self.reporters: dict[int, float] = {}
+        self.heard = Heard()  # the robots heard lately, for confident()
         self.leaders: dict[int, tuple[int, int]] = {}  # zone -> (leader, leader term)
         self.leased: dict[int, float] = {}  # zone -> last lease sent to its leader
         self.better: dict[int, int] = {}  # zone -> summaries in a row a candidate led
@@ -198,11 +200,9 @@ class SuperLeader:
         w = self.cfg.confidence_ms
         if now < self.elected_at + w:
             return True
-        heard = {r for r, t in self.reporters.items() if now - t <= w}
-        for s, t in self.summaries.values():
-            if now - t <= w and self.leaders.get(s.zone) == (s.leader_id, s.term):
-                heard.update(s.home_robots)
-        return 2 * len(heard) > self.roster
+        live = {z: s for z, (s, t) in self.summaries.items()
+                if now - t <= w and self.leaders.get(s.zone) == (s.leader_id, s.term)}
+        return 2 * self.heard.size(now, w, live) > self.roster  # (reporters: kept in self.heard too)
 
     # ----------------------------------------------------------- inputs
     def on_summary(self, s: m.zone_summary_t, now: float) -> list[Output]:
@@ -244,6 +244,7 @@ class SuperLeader:
     def on_report(self, r: m.election_report_t, now: float) -> list[Output]:
         self.reports.setdefault(r.zone, {})[r.robot_id] = (r.centroid_dist4, now)
         self.reporters[r.robot_id] = now
+        self.heard.report(r.robot_id, now)
         return []
 
     # ----------------------------------------------------------- timers
