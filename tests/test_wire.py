@@ -62,3 +62,61 @@ def test_garbage_never_crashes(data, topic):
     stats = wire.WireStats()
     msg = wire.decode_counted(wire.zone_channel(2, topic), data, stats)
     assert (msg is None) == (stats.dropped_total == 1)
+
+
+def _strict_by_reencoding(channel: str, data: bytes):
+    """The reference: decode, then accept only what re-encodes to ``data``."""
+    cls = wire.type_of(channel)
+    try:
+        msg = cls.decode(data)
+    except Exception:  # noqa: BLE001 - as decode() does
+        return None
+    return msg if msg.encode() == data else None
+
+
+def test_decode_without_reencoding_accepts_exactly_what_reencodes() -> None:
+    """decode() skips the re-encoding for integers-only types (it checks the
+    decoder read every byte instead): on real payloads of every topic a short
+    fleet run sends, truncated, padded and with bytes changed, it accepts and
+    rejects exactly what the re-encoding check does, with the same fields."""
+    import dataclasses
+
+    import numpy as np
+
+    from dirac.jobs_stream import random_jobs
+    from dirac.sim.fleet import FleetSim, Scenario, random_starts
+    from dirac.world.maps import load_paper_map
+    from dirac.world.zones import ZoneLayout
+
+    grid = load_paper_map()
+    layout = ZoneLayout(grid.height, grid.width, 3, 3, 1)
+    rng = np.random.default_rng(3)
+    sc = Scenario(grid, layout, random_starts(grid, 12, rng), [], seed=3, max_ticks=25)
+    sc = dataclasses.replace(sc, jobs=random_jobs(grid, layout, 8, rng))
+    sim = FleetSim(sc)
+    seen: dict[str, list[tuple[str, bytes]]] = {}
+    send = sim.net.send_arrays
+
+    def keep(now, src, channel, data):
+        got = seen.setdefault(wire.type_of(channel).__name__, [])
+        if len(got) < 30:
+            got.append((channel, data))
+        return send(now, src, channel, data)
+
+    sim.net.send_arrays = keep
+    sim.run()
+    assert len(seen) >= 12
+    for name, payloads in seen.items():
+        for channel, data in payloads:
+            variants = [data, data[:-1], data[:-5], data[:9], data + b"\x00", data + b"xyz"]
+            for i in rng.integers(0, len(data), size=6).tolist():
+                variants.append(data[:i] + bytes([(data[i] + int(rng.integers(1, 256))) % 256]) + data[i + 1:])
+            for v in variants:
+                want = _strict_by_reencoding(channel, v)
+                try:
+                    got = wire.decode(channel, v)
+                except wire.DecodeError:
+                    got = None
+                assert (got is None) == (want is None), (name, len(data), len(v))
+                if got is not None:
+                    assert got.encode() == want.encode() == v

@@ -13,6 +13,7 @@ so a payload is accepted only if it re-encodes to exactly its own bytes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from io import BytesIO
 from typing import Any
 
 import dirac_msgs as m
@@ -99,18 +100,51 @@ class DecodeError(ValueError):
     """A payload that is not a well-formed message of its channel's type."""
 
 
+_INTEGERS = frozenset(("int8_t", "int16_t", "int32_t", "int64_t", "byte"))
+
+
+def integers_only(cls: type) -> bool:
+    """Is every field of ``cls`` (and of the types it nests) an integer or a
+    byte, alone or in an array? Such a message re-encodes to exactly the
+    bytes it was decoded from whenever the decoder read all of them: an
+    integer unpacked packs back the same, a count read is the count written,
+    and a short read raises (a fixed field) or is written back as short (a
+    byte array at the end). Booleans, floats and strings do not round-trip
+    so (2 reads as True, a float NaN may change, a string is decoded)."""
+    for name in cls.__typenames__:
+        if name.startswith("dirac_msgs."):
+            if not integers_only(getattr(m, name.split(".", 1)[1])):
+                return False
+        elif name not in _INTEGERS:
+            return False
+    return True
+
+
+_EXACT_IF_READ = {cls: integers_only(cls) for cls in (*ZONE_TOPICS.values(), *GLOBAL_TOPICS.values())}
+
+
 def decode(channel: str, data: bytes) -> Any:
     """The message on ``channel``; DecodeError for an unknown channel, a wrong
-    fingerprint, a truncated or padded body."""
+    fingerprint, a truncated or padded body: one that does not re-encode to
+    exactly ``data`` (for an integers-only type, one the decoder did not read
+    to its last byte, which is the same and spares the re-encoding)."""
     try:
         cls = type_of(channel)
     except KeyError:
         raise DecodeError(f"not a DiRAC channel: {channel!r}") from None
     try:
-        msg = cls.decode(data)
+        if _EXACT_IF_READ[cls]:
+            buf = BytesIO(data)
+            if buf.read(8) != cls._get_packed_fingerprint():
+                raise ValueError("Decode error")
+            msg = cls._decode_one(buf)
+            exact = buf.tell() == len(data)
+        else:
+            msg = cls.decode(data)
+            exact = msg.encode() == data
     except Exception as e:  # lcm raises ValueError or struct.error, and worse on garbage
         raise DecodeError(f"{channel}: {cls.__name__}: {e}") from None
-    if msg.encode() != data:
+    if not exact:
         raise DecodeError(f"{channel}: {cls.__name__}: {len(data)} bytes do not re-encode exactly")
     return msg
 

@@ -7,7 +7,9 @@ the controller's records are the ground truth of jobs.
 
 Shortcuts (``share=True``, the default; printed in the output): a payload
 is decoded once per publication and the decoded message handed to every
-receiver, and the robots share one ``ZonePlanner`` that resolves each
+receiver (and to the receivers of a byte-identical payload re-sent while
+it is among the DECODED_KEPT latest: the roles never modify a message
+they receive), and the robots share one ``ZonePlanner`` that resolves each
 (zone, tick, digest) once, and a re-announced leader assignment a robot
 already holds is not queued for it (``stale.py``: its handler would drop
 it untouched). Every payload is still encoded by its sender and strictly
@@ -44,6 +46,7 @@ from .stale import Parked, StaleMemo, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
+DECODED_KEPT = 4096  # share=True: decoded payloads kept for byte-identical re-sends
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
 
 
@@ -86,6 +89,7 @@ class FleetSim:
         self.seq = 0
         self.events: list = []  # (time, seq, dst, channel, data, msg)
         self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
+        self._decoded: dict[tuple[str, bytes], object] = {}  # (channel, payload) -> decoded, the latest kept
         self.parked = Parked()  # deliveries not queued (share=True): see stale.py
         self.stale = StaleMemo(self.n, 4 * len(sc.layout) + 64)  # who is known to find an assignment stale
         self._ctl_done = False  # controller.done(), recomputed after each controller call
@@ -171,12 +175,7 @@ class FleetSim:
                 self.net.unsubscribe(src, o.channel)
 
     def _publish(self, src: int, p: Publish) -> None:
-        msg = None
-        if self.sc.share:
-            try:
-                msg = decode(p.channel, p.data)
-            except DecodeError:
-                msg = None
+        msg = self._decode_shared(p) if self.sc.share else None
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
         if topic == "DIRAC_LEADER" and msg is not None:
@@ -209,6 +208,23 @@ class FleetSim:
                 known[dst] = True
         self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
         self.seq = seq + len(times)
+
+    def _decode_shared(self, p: Publish):
+        """The payload decoded once for all its receivers, and for those of
+        any byte-identical payload sent since (re-sends: snapshots, acks); None
+        when it does not decode (each receiver then drops its copy itself)."""
+        key = (p.channel, p.data)
+        memo = self._decoded
+        msg = memo.get(key)
+        if msg is None:
+            try:
+                msg = decode(p.channel, p.data)
+            except DecodeError:
+                return None
+            memo[key] = msg
+            if len(memo) > DECODED_KEPT:
+                del memo[next(iter(memo))]
+        return msg
 
     def _observe(self, topic: str, p: Publish, msg) -> None:
         """The simulator's own view of what was said: invariants and counts
