@@ -153,16 +153,18 @@ class FleetSim:
         node = self.nodes.get(r)
         if node is None:
             return
-        t = max(node.next_deadline(), self.now)
+        t, now = node.next_deadline(), self.now
+        if now > t:  # (max(t, now))
+            t = now
         if self.scheduled.get(r) != t:
             self.scheduled[r] = t
-            self.seq += 1
-            heapq.heappush(self.timers, (t, self.seq, r))
+            self.seq = seq = self.seq + 1
+            heapq.heappush(self.timers, (t, seq, r))
 
     # ----------------------------------------------------------- outputs
     def _apply(self, src: int, outputs) -> None:
         for o in outputs:
-            if isinstance(o, Publish):
+            if type(o) is Publish or isinstance(o, Publish):  # (the exact type first: hot)
                 self._publish(src, o)
             elif isinstance(o, Move):
                 self.world.command(self.now, o.robot, o.tick, o.cell)
@@ -265,7 +267,7 @@ class FleetSim:
             if self.pending_faults or self.open_windows:
                 self._faults()
                 self._world_dirty = True
-            w = self._world_next()
+            w = self._world_next() if self._world_dirty else self._world_due
             self._step(w is not None and w <= t)
             if self._ctl_done or self.max_tick >= sc.max_ticks:
                 break
@@ -286,7 +288,7 @@ class FleetSim:
             e = self.events[0][0]
             if t is None or e < t:
                 t = e
-        w = self._world_next()
+        w = self._world_next() if self._world_dirty else self._world_due
         if w is not None and (t is None or w < t):
             t = w
         c = self.controller.deadline()
@@ -313,21 +315,21 @@ class FleetSim:
                     touched.add(fb.robot)
                 if fb.tick > self.max_tick and fb.ok:
                     self._advance(fb.tick)
-        events = self.events
+        events, nodes, pop, apply = self.events, self.nodes, heapq.heappop, self._apply
         while events and events[0][0] <= now:
-            ev = heapq.heappop(events)
+            ev = pop(events)
             self.last_event = ev[:2]
             _, _, dst, channel, data, msg = ev
             if dst == CONTROLLER:
                 self._control(self.controller.handle(channel, data, now))
                 continue
-            node = self.nodes.get(dst)
+            node = nodes.get(dst)
             if node is None:
                 continue
             out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
             if channel == "DIRAC_LEADER" and msg is not None and stale_assignment(node, msg):
                 self.stale.known(msg)[dst] = True  # handled: from now on stale for this node
-            self._apply(dst, out)
+            apply(dst, out)
             touched.add(dst)
         while self.timers and self.timers[0][0] <= now:
             _, _, r = heapq.heappop(self.timers)
@@ -341,8 +343,11 @@ class FleetSim:
         c = self.controller.deadline()
         if c is not None and c <= now:
             self._control(self.controller.on_timer(now))
-        for r in sorted(touched):
-            self._reschedule(r)
+        if len(touched) == 1:
+            self._reschedule(touched.pop())
+        else:
+            for r in sorted(touched):
+                self._reschedule(r)
 
     def _advance(self, tick: int) -> None:
         while self.max_tick < tick:

@@ -149,6 +149,7 @@ class SimNetwork:
     def __init__(self, seed: int, link: LinkModel = LinkModel()) -> None:
         self._rng = np.random.Generator(np.random.PCG64(seed))
         self._drawn = np.empty(0)  # uniforms drawn ahead; the next unused at _next
+        self._drawn_list: list[float] = []  # the same, as floats
         self._next = 0
         self._link = link
         self._subs: dict[str, set[int]] = {}
@@ -253,11 +254,26 @@ class SimNetwork:
         """The generator's next ``k`` uniforms on [0, 1) (a read-only view)."""
         start, end = self._next, self._next + k
         if end > len(self._drawn):
-            self._drawn = np.concatenate((self._drawn[start:], self._rng.random(max(DRAW_BLOCK, k))))
-            self._drawn.flags.writeable = False
+            self._draw_ahead(k)
             start, end = 0, k
         self._next = end
         return self._drawn[start:end]
+
+    def _uniform_list(self, k: int) -> list[float]:
+        """As :meth:`_uniforms`, as a list of floats (for a few receivers)."""
+        start, end = self._next, self._next + k
+        if end > len(self._drawn):
+            self._draw_ahead(k)
+            start, end = 0, k
+        self._next = end
+        return self._drawn_list[start:end]
+
+    def _draw_ahead(self, k: int) -> None:
+        """Keep the numbers not used yet and draw a new block (at least ``k``) after them."""
+        self._drawn = np.concatenate((self._drawn[self._next:], self._rng.random(max(DRAW_BLOCK, k))))
+        self._drawn.flags.writeable = False
+        self._drawn_list = self._drawn.tolist()
+        self._next = 0
 
     def send(self, now: float, src: int, channel: str, data: bytes) -> list[Delivery]:
         """Publish ``data`` on ``channel``; the copies that will arrive."""
@@ -300,6 +316,14 @@ class SimNetwork:
 
         i = bisect_left(ids, src)
         me = i if i < n and ids[i] == src else -1
+        if not arrays and link.reorder == 0.0 and link.loss == 0.0 and link.dup == 0.0:
+            # a delay only (the fault-free link): in Python, the same numbers
+            # and arithmetic as the arrays below (u * span, then + first)
+            time_list = [x * span + first for x in self._uniform_list(n)]
+            if me >= 0:
+                time_list[me] = first
+            stats.deliveries += n
+            return time_list, ids
         # One draw for every active field, one row each: delay, reorder, loss, dup.
         rows = (span > 0.0) + (link.reorder > 0.0) + (link.loss > 0.0) + (link.dup > 0.0)
         u = self._uniforms(rows * n).reshape(rows, n)
