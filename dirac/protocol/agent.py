@@ -28,7 +28,7 @@ from .config import ProtocolConfig
 from .io import Move, Output, Persist, publish
 from .jobs import CostFn, choose_bids
 from .planner import ZonePlanner
-from .snapshot import intact, newer
+from .snapshot import intact, listed, newer
 from .wire import zone_channel
 
 S = m.agent_state_t
@@ -251,10 +251,9 @@ class Agent:
         grants = {z: self.planner.grants(s) for z, s in self.snaps.items()}
         me = self.planning_state()
         for s in self.snaps.values():  # the state the zones planned with
-            for st in s.states:
-                if st.robot_id == self.robot:
-                    me = me._replace(route=tuple(st.route))
-                    break
+            st = listed(s).get(self.robot)
+            if st is not None:
+                me = me._replace(route=tuple(st.route))
         target = choose_move(me, self.memberships(), self.layout.owner(self.cell), grants)
         decided = [grants[z] for z in sorted(grants)]
         ev = merge_evictions(decided).get(self.robot)
@@ -282,7 +281,7 @@ class Agent:
         self._take_assignments(list(snaps.values()))
         out: list[Output] = [self.disk()]  # on disk before any zone hears the move is done
         for z, s in sorted(snaps.items()):
-            if any(st.robot_id == self.robot for st in s.states):
+            if self.robot in listed(s):
                 a = m.tick_ack_t()
                 a.robot_id, a.zone, a.term, a.tick, a.digest, a.cell = self.robot, z, s.term, tick, s.digest, cell
                 a.result = m.tick_ack_t.MOVED if moved else (m.tick_ack_t.WAITED if ok else m.tick_ack_t.FAILED)

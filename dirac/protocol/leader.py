@@ -278,7 +278,7 @@ class ZoneLeader:
                     self.state.block_obstacle(msg.blocked_cell)
                 self.last_heard[msg.robot_id] = now
                 self.last_cell[msg.robot_id] = msg.cell
-                if all(s.robot_id in self.acks for s in self.snapshot.states):
+                if self.acks.keys() >= snap_mod.listed(self.snapshot).keys():  # every listed robot acked
                     return self._complete(now, False)
         elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
             if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone:

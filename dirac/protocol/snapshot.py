@@ -43,6 +43,26 @@ def intact(snap: m.zone_snapshot_t) -> bool:
     return True
 
 
+_listed: "OrderedDict[int, tuple[m.zone_snapshot_t, dict[int, m.agent_state_t]]]" = OrderedDict()
+
+
+def listed(snap: m.zone_snapshot_t) -> dict[int, m.agent_state_t]:
+    """The snapshot's states by robot (the first for a robot listed twice),
+    made once per snapshot object (every member of a zone looks itself up
+    in the same one; the object is kept alive while remembered)."""
+    key = id(snap)
+    hit = _listed.get(key)
+    if hit is not None and hit[0] is snap:
+        return hit[1]
+    by_robot: dict[int, m.agent_state_t] = {}
+    for st in snap.states:
+        by_robot.setdefault(st.robot_id, st)
+    _listed[key] = (snap, by_robot)
+    while len(_listed) > 1024:
+        _listed.popitem(last=False)
+    return by_robot
+
+
 class Blocked(NamedTuple):
     robot: int
     cell: Cell
