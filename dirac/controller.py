@@ -30,6 +30,7 @@ Iteration is in job-id order, so a run is deterministic.
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -175,8 +176,11 @@ class JobController:
         # a held job not yet done is published again this often: its leader
         # answers with the completion if the confirmation was lost
         self.poll_ms = float(poll_ms)
-        self._deadline: float | None = None
-        self._dirty = True
+        # every job's due time (_due) and a heap of them, stale entries
+        # dropped as they surface: the deadline without a pass over all jobs
+        self._due_of: dict[int, float | None] = {}
+        self._dues: list[tuple[float, int]] = []
+        self._settled: set[int] = set()  # jobs released and done or refused (for good)
         states: dict[int, _State] = {}
         for job in jobs:
             check_job(grid, job)
@@ -184,6 +188,8 @@ class JobController:
                 raise ValueError(f"duplicate job id {job.job_id}")
             states[job.job_id] = _State(job)
         self._jobs: dict[int, _State] = {i: states[i] for i in sorted(states)}
+        for st in self._jobs.values():
+            self._changed(st)
         self.wire = WireStats()
         self.ignored: dict[str, int] = {}
 
@@ -192,12 +198,20 @@ class JobController:
     def deadline(self) -> float | None:
         """When on_timer must next be called: the next release or retransmission
         (possibly already past); None when nothing is pending."""
-        if self._dirty:
-            times = [self._due(s) for s in self._jobs.values()]
-            times = [t for t in times if t is not None]
-            self._deadline = min(times) if times else None
-            self._dirty = False
-        return self._deadline
+        dues, due_of = self._dues, self._due_of
+        while dues and due_of.get(dues[0][1]) != dues[0][0]:
+            heapq.heappop(dues)
+        return dues[0][0] if dues else None
+
+    def _changed(self, s: _State) -> None:
+        """``s`` may have changed: its due time and whether it is settled."""
+        job_id, due = s.job.job_id, self._due(s)
+        if job_id not in self._due_of or self._due_of[job_id] != due:
+            self._due_of[job_id] = due
+            if due is not None:
+                heapq.heappush(self._dues, (due, job_id))
+        if s.published_ms is not None and (s.done is not None or s.refused is not None):
+            self._settled.add(job_id)
 
     def _due(self, s: _State) -> float | None:
         if s.published_ms is None:
@@ -213,7 +227,6 @@ class JobController:
         retransmit every job not yet held whose last send is at least
         ``retransmit_ms`` old (attempt + 1), in job-id order."""
         out: list[Publish] = []
-        self._dirty = True
         for s in self._jobs.values():
             due = self._due(s)
             if due is None or now < due:
@@ -221,6 +234,7 @@ class JobController:
             if s.published_ms is None:
                 s.published_ms = now
             out.append(self._send(s, now))
+            self._changed(s)
         return out
 
     def _send(self, s: _State, now: float) -> Publish:
@@ -249,7 +263,9 @@ class JobController:
         msg = decode_counted(channel, data, self.wire)
         if msg is not None:
             handler(msg, now)
-            self._dirty = True
+            s = self._jobs.get(msg.job_id)  # (the one job a message can change)
+            if s is not None:
+                self._changed(s)
         return []
 
     def _count(self, reason: str) -> None:
@@ -342,7 +358,5 @@ class JobController:
         }
 
     def done(self) -> bool:
-        """Every job released, and each is done or refused."""
-        return all(
-            s.published_ms is not None and (s.done is not None or s.refused is not None) for s in self._jobs.values()
-        )
+        """Every job released, and each is done or refused (neither is ever undone)."""
+        return len(self._settled) == len(self._jobs)

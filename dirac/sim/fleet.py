@@ -8,7 +8,7 @@ the controller's records are the ground truth of jobs.
 Shortcuts (``share=True``, the default; printed in the output): a payload
 is decoded once per publication and the decoded message handed to every
 receiver (and to the receivers of a byte-identical payload re-sent while
-it is among the DECODED_KEPT latest: the roles never modify a message
+it is among the latest DECODED_PER_ROBOT x N: the roles never modify a message
 they receive), and the robots share one ``ZonePlanner`` that resolves each
 (zone, tick, digest) once, and a re-announced leader assignment a robot
 already holds is not queued for it (``stale.py``: its handler would drop
@@ -19,8 +19,10 @@ own planner and gets every copy; the digest is the same (a test checks).
 
 from __future__ import annotations
 
+import gc
 import heapq
 import time as wallclock
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -46,7 +48,8 @@ from .stale import Parked, StaleMemo, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
-DECODED_KEPT = 4096  # share=True: decoded payloads kept for byte-identical re-sends
+GC_STEPS = 1 << 20  # steps between garbage collections during a run (see FleetSim._loop)
+DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
 
 
@@ -89,7 +92,10 @@ class FleetSim:
         self.seq = 0
         self.events: list = []  # (time, seq, dst, channel, data, msg)
         self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
-        self._decoded: dict[tuple[str, bytes], object] = {}  # (channel, payload) -> decoded, the latest kept
+        # (channel, payload) -> decoded, the latest kept (re-sends come within a
+        # few rounds: about 8 publications per robot)
+        self._decoded: OrderedDict[tuple[str, bytes], object] = OrderedDict()
+        self._decoded_kept = DECODED_PER_ROBOT * self.n + 4096
         self.parked = Parked()  # deliveries not queued (share=True): see stale.py
         self.stale = StaleMemo(self.n, 4 * len(sc.layout) + 64)  # who is known to find an assignment stale
         self._ctl_done = False  # controller.done(), recomputed after each controller call
@@ -224,8 +230,8 @@ class FleetSim:
             except DecodeError:
                 return None
             memo[key] = msg
-            if len(memo) > DECODED_KEPT:
-                del memo[next(iter(memo))]
+            if len(memo) > self._decoded_kept:
+                memo.popitem(last=False)
         return msg
 
     def _observe(self, topic: str, p: Publish, msg) -> None:
@@ -252,10 +258,27 @@ class FleetSim:
     # ----------------------------------------------------------- the loop
     def run(self) -> "SimResult":
         start = wallclock.perf_counter()
+        was_enabled = gc.isenabled()
+        gc.disable()  # see _loop
+        gc.freeze()
+        try:
+            self._loop()
+        finally:
+            gc.unfreeze()
+            if was_enabled:
+                gc.enable()
+        return self._result(wallclock.perf_counter() - start)
+
+    def _loop(self) -> None:
+        """The events, in order, until the run ends. The cyclic garbage
+        collector is off meanwhile (what was there before is frozen) and
+        runs every GC_STEPS steps instead: the roles make next to no cyclic
+        garbage, and its automatic passes over a large fleet's live objects
+        cost a sixth of a 10,000-robot run. (It changes no decision.)"""
         sc = self.sc
         time_limit = sc.max_ticks * sc.step_ms * 20 + 60_000
         self._control(self.controller.on_timer(0.0))
-        same, last = 0, -1.0
+        same, last, steps = 0, -1.0, 0
         while True:
             t = self._next_time()
             if t is None or t > time_limit:
@@ -271,7 +294,9 @@ class FleetSim:
             self._step(w is not None and w <= t)
             if self._ctl_done or self.max_tick >= sc.max_ticks:
                 break
-        return self._result(wallclock.perf_counter() - start)
+            steps += 1
+            if steps % GC_STEPS == 0:
+                gc.collect()
 
     def _control(self, outputs) -> None:
         """The controller's outputs; its done() changes only when it is called."""
