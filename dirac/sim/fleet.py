@@ -11,9 +11,9 @@ receiver (and to the receivers of a byte-identical payload re-sent while
 it is among the latest DECODED_PER_ROBOT x N: the roles never modify a message
 they receive), and the robots share one ``ZonePlanner`` that resolves each
 (zone, tick, digest) once, and a re-announced leader assignment a robot
-already holds is not queued for it (``stale.py``: its handler would drop
-it untouched). Every payload is still encoded by its sender and strictly
-decoded. With ``share=False`` each robot decodes its own copy, runs its
+already holds is not queued for it, nor a lease handed to a node it does
+not name (``stale.py``: their handlers would drop them untouched). Every
+payload is still encoded by its sender and strictly decoded. With ``share=False`` each robot decodes its own copy, runs its
 own planner and gets every copy; the digest is the same (a test checks).
 """
 
@@ -44,7 +44,7 @@ from ..world.zones import ZoneLayout
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
 from .results import SimResult
-from .stale import Parked, StaleMemo, stale_assignment
+from .stale import Parked, StaleMemo, foreign_lease, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
@@ -99,6 +99,7 @@ class FleetSim:
         self.parked = Parked()  # deliveries not queued (share=True): see stale.py
         self.stale = StaleMemo(self.n, 4 * len(sc.layout) + 64)  # who is known to find an assignment stale
         self._ctl_done = False  # controller.done(), recomputed after each controller call
+        self._ctl_due: float | None = None  # controller.deadline(), the same (set in __init__ below)
         self._world_due: float | None = None  # world.next_event_time(), valid unless _world_dirty
         self._world_dirty = True  # set by a command or a poll (nothing else changes the world)
         self.timers: list = []  # (time, seq, node)
@@ -119,6 +120,7 @@ class FleetSim:
         self.pending_faults = sorted(sc.faults.events, key=lambda e: e.sort_key())
         self.open_windows: list[FaultEvent] = []
         self.healed_at_tick = 0
+        self._ctl_due = self.controller.deadline()
         for ch in ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS"):
             self.net.subscribe(CONTROLLER, ch)
         for r in range(self.n):
@@ -299,9 +301,10 @@ class FleetSim:
                 gc.collect()
 
     def _control(self, outputs) -> None:
-        """The controller's outputs; its done() changes only when it is called."""
+        """The controller's outputs; its done() and deadline() change only when it is called."""
         self._apply(CONTROLLER, outputs)
         self._ctl_done = self.controller.done()
+        self._ctl_due = self.controller.deadline()
 
     def _next_time(self) -> float | None:
         """The next time anything is due (tests wrap this: keep its signature)."""
@@ -316,7 +319,7 @@ class FleetSim:
         w = self._world_next() if self._world_dirty else self._world_due
         if w is not None and (t is None or w < t):
             t = w
-        c = self.controller.deadline()
+        c = self._ctl_due
         if c is not None and (t is None or c < t):
             t = c
         return t
@@ -330,16 +333,42 @@ class FleetSim:
         """Everything due at ``now``: the world's feedback (``poll``: the world
         has some due; a poll with none due changes nothing), deliveries, timers."""
         now = self.now
-        touched: set[int] = set()
+        touched: list[int] = []
         if poll:
             self._world_dirty = True
             for fb in self.world.poll(now):
                 node = self.nodes.get(fb.robot)
                 if node is not None:
                     self._apply(fb.robot, node.on_move_done(fb.tick, fb.cell, fb.ok, now))
-                    touched.add(fb.robot)
+                    touched.append(fb.robot)
                 if fb.tick > self.max_tick and fb.ok:
                     self._advance(fb.tick)
+        events = self.events
+        if events and events[0][0] <= now:
+            self._deliver(now, touched)
+        timers = self.timers
+        if timers and timers[0][0] <= now:
+            scheduled, nodes = self.scheduled, self.nodes
+            while timers and timers[0][0] <= now:
+                _, _, r = heapq.heappop(timers)
+                if scheduled.get(r) is None or scheduled[r] > now:
+                    continue
+                del scheduled[r]
+                node = nodes.get(r)
+                if node is not None:
+                    self._apply(r, node.on_timer(now))
+                    touched.append(r)
+        c = self._ctl_due
+        if c is not None and c <= now:
+            self._control(self.controller.on_timer(now))
+        if len(touched) == 1:
+            self._reschedule(touched[0])
+        elif touched:
+            for r in sorted(set(touched)):
+                self._reschedule(r)
+
+    def _deliver(self, now: float, touched: list[int]) -> None:
+        """Every delivery due at ``now``, in (time, seq) order (those it causes too)."""
         events, nodes, pop, apply = self.events, self.nodes, heapq.heappop, self._apply
         while events and events[0][0] <= now:
             ev = pop(events)
@@ -351,28 +380,14 @@ class FleetSim:
             node = nodes.get(dst)
             if node is None:
                 continue
+            if msg is not None and channel == "DIRAC_LEASE" and foreign_lease(dst, msg):
+                continue  # (stale.py)
             out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
             if channel == "DIRAC_LEADER" and msg is not None and stale_assignment(node, msg):
                 self.stale.known(msg)[dst] = True  # handled: from now on stale for this node
-            apply(dst, out)
-            touched.add(dst)
-        while self.timers and self.timers[0][0] <= now:
-            _, _, r = heapq.heappop(self.timers)
-            if self.scheduled.get(r) is None or self.scheduled[r] > now:
-                continue
-            del self.scheduled[r]
-            node = self.nodes.get(r)
-            if node is not None:
-                self._apply(r, node.on_timer(now))
-                touched.add(r)
-        c = self.controller.deadline()
-        if c is not None and c <= now:
-            self._control(self.controller.on_timer(now))
-        if len(touched) == 1:
-            self._reschedule(touched.pop())
-        else:
-            for r in sorted(touched):
-                self._reschedule(r)
+            if out:
+                apply(dst, out)
+            touched.append(dst)
 
     def _advance(self, tick: int) -> None:
         while self.max_tick < tick:
