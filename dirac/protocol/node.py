@@ -270,9 +270,8 @@ class Node:
     def _after(self, out: list[Output]) -> list[Output]:
         """The vote reaches stable storage before any message goes out;
         subscriptions follow memberships and roles."""
-        vote = self.voter.stable()
-        if vote != self.stable:
-            self.stable = vote
+        if not self.voter.stable_is(self.stable):
+            self.stable = vote = self.voter.stable()
             out = [Persist("vote", vote), *out]
         if self._roles_key() != self._key:
             out = out + self._resubscribe()

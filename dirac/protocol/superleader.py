@@ -84,6 +84,11 @@ class Voter:
         """What must survive a restart."""
         return Vote(self.term, -1 if self.voted_for is None else self.voted_for, self.followed)
 
+    def stable_is(self, v: Vote) -> bool:
+        """``stable() == v``, without making a Vote (asked after every input; keep in step with stable())."""
+        return self.term == v.term and self.followed == v.followed and \
+            (-1 if self.voted_for is None else self.voted_for) == v.voted_for
+
     def deadline(self) -> float:
         t = self.heard + self.cfg.election_ms + self.me * self.cfg.election_stagger_ms
         return min(t, self.ask_again) if self.candidate_term is not None else t
