@@ -146,7 +146,7 @@ class ZoneLeader:
         if not self._leased(now):
             return False
         return now >= self.deadline or (
-            now >= self.opened_at + self.cfg.join_wait_ms and self.expected <= set(self.states))
+            now >= self.opened_at + self.cfg.join_wait_ms and self.expected <= self.states.keys())
 
     def early_states(self) -> dict[int, m.agent_state_t]:
         early, self._early = self._early, {}
@@ -404,7 +404,7 @@ class ZoneLeader:
         if self.phase in (COLLECT, EXECUTE, RECOVER):
             t = min(t, self.deadline)
         ready_at = self.opened_at + self.cfg.join_wait_ms
-        if self.phase == COLLECT and self.expected <= set(self.states) and not self.unleased:
+        if self.phase == COLLECT and self.expected <= self.states.keys() and not self.unleased:
             t = min(t, ready_at)  # (without a lease, on_lease wakes it)
         return t
 

@@ -273,9 +273,18 @@ class Node:
         if not self.voter.stable_is(self.stable):
             self.stable = vote = self.voter.stable()
             out = [Persist("vote", vote), *out]
-        if self._roles_key() != self._key:
+        if self._roles_changed():
             out = out + self._resubscribe()
         return out
+
+    def _roles_changed(self) -> bool:
+        """``self._roles_key() != self._key``, without making the key (asked after every input)."""
+        k = self._key
+        return (self.agent.memberships() != k[0] or (self.super is not None) != k[2]
+                or (self.voter.candidate_term is not None) != k[3]
+                or len(self.leading) != len(k[1]) or len(self.handover) != len(k[4])
+                or bool(self.leading) and tuple(self.leading) != k[1]
+                or bool(self.handover) and tuple(self.handover) != k[4])
 
     # ----------------------------------------------------------- status
     def status(self) -> dict:

@@ -48,7 +48,7 @@ from .stale import Parked, StaleMemo, foreign_lease, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
-GC_STEPS = 1 << 20  # steps between garbage collections during a run (see FleetSim._loop)
+GC_STEPS = 1 << 22  # steps between garbage collections during a run (see FleetSim._loop)
 DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
 
