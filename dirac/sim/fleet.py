@@ -103,8 +103,9 @@ class FleetSim:
         self._world_due: float | None = None  # world.next_event_time(), valid unless _world_dirty
         self._world_dirty = True  # set by a command or a poll (nothing else changes the world)
         self.timers: list = []  # (time, seq, node)
-        self.scheduled: dict[int, float] = {}
+        self.scheduled: list[float | None] = [None] * self.n  # robot -> its timer's time (None: none)
         self.nodes: dict[int, Node] = {}
+        self._node: list[Node | None] = [None] * self.n  # the same as nodes, by robot id (hot lookups)
         self.incarnation = [0] * self.n
         self.stable: dict[int, dict[str, object]] = {}  # robot -> its disk (what it persisted), kept across crashes
         self.crashed: set[int] = set()
@@ -133,7 +134,7 @@ class FleetSim:
         node = Node(r, self.world.cell_of(r), sc.grid, sc.layout, sc.protocol, planner, self.cost, self.n,
                     incarnation=self.incarnation[r], now=self.now, balance=sc.balance,
                     stable=self.stable.get(r))
-        self.nodes[r] = node
+        self.nodes[r] = self._node[r] = node
         self._apply(r, node.start(self.now))
         self._reschedule(r)
 
@@ -141,9 +142,10 @@ class FleetSim:
         if r in self.crashed or r not in self.nodes:
             return
         del self.nodes[r]
+        self._node[r] = None
         self.crashed.add(r)
         self.net.unsubscribe_all(r)
-        self.scheduled.pop(r, None)
+        self.scheduled[r] = None
         self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: crash robot {r} ({why})")
 
     def _restart(self, r: int) -> None:
@@ -158,13 +160,13 @@ class FleetSim:
         self._spawn(r)
 
     def _reschedule(self, r: int) -> None:
-        node = self.nodes.get(r)
+        node = self._node[r]
         if node is None:
             return
         t, now = node.next_deadline(), self.now
         if now > t:  # (max(t, now))
             t = now
-        if self.scheduled.get(r) != t:
+        if self.scheduled[r] != t:
             self.scheduled[r] = t
             self.seq = seq = self.seq + 1
             heapq.heappush(self.timers, (t, seq, r))
@@ -201,7 +203,7 @@ class FleetSim:
     def _publish_assignment(self, src: int, channel: str, data: bytes, msg) -> None:
         """A leader assignment to the whole fleet: only the copies that may
         change their receiver are queued, the others parked (stale.py)."""
-        events, push, seq, nodes = self.events, heapq.heappush, self.seq, self.nodes
+        events, push, seq, nodes = self.events, heapq.heappush, self.seq, self._node
         times, dsts = self.net.send_numpy(self.now, src, channel, data)  # copy k has seq seq + 1 + k
         known = self.stale.known(msg)
         if len(dsts) and 0 <= dsts.min() and dsts.max() < self.n:
@@ -210,7 +212,7 @@ class FleetSim:
             maybe = np.arange(len(dsts))
         queued = set()
         for i, dst, t in zip(maybe.tolist(), dsts[maybe].tolist(), times[maybe].tolist()):
-            node = nodes.get(dst)
+            node = nodes[dst] if 0 <= dst < self.n else None
             if node is None or not stale_assignment(node, msg):
                 queued.add(i)
                 push(events, (t, seq + 1 + i, dst, channel, data, msg))
@@ -309,7 +311,7 @@ class FleetSim:
     def _next_time(self) -> float | None:
         """The next time anything is due (tests wrap this: keep its signature)."""
         timers, scheduled = self.timers, self.scheduled
-        while timers and scheduled.get(timers[0][2]) != timers[0][0]:
+        while timers and scheduled[timers[0][2]] != timers[0][0]:
             heapq.heappop(timers)  # stale entry
         t = timers[0][0] if timers else None
         if self.events:
@@ -348,13 +350,13 @@ class FleetSim:
             self._deliver(now, touched)
         timers = self.timers
         if timers and timers[0][0] <= now:
-            scheduled, nodes = self.scheduled, self.nodes
+            scheduled, nodes = self.scheduled, self._node
             while timers and timers[0][0] <= now:
                 _, _, r = heapq.heappop(timers)
-                if scheduled.get(r) is None or scheduled[r] > now:
+                if scheduled[r] is None or scheduled[r] > now:
                     continue
-                del scheduled[r]
-                node = nodes.get(r)
+                scheduled[r] = None
+                node = nodes[r]
                 if node is not None:
                     self._apply(r, node.on_timer(now))
                     touched.append(r)
@@ -369,7 +371,7 @@ class FleetSim:
 
     def _deliver(self, now: float, touched: list[int]) -> None:
         """Every delivery due at ``now``, in (time, seq) order (those it causes too)."""
-        events, nodes, pop, apply = self.events, self.nodes, heapq.heappop, self._apply
+        events, nodes, pop, apply, n = self.events, self._node, heapq.heappop, self._apply, self.n
         while events and events[0][0] <= now:
             ev = pop(events)
             self.last_event = ev[:2]
@@ -377,7 +379,7 @@ class FleetSim:
             if dst == CONTROLLER:
                 self._control(self.controller.handle(channel, data, now))
                 continue
-            node = nodes.get(dst)
+            node = nodes[dst] if 0 <= dst < n else None
             if node is None:
                 continue
             if msg is not None and channel == "DIRAC_LEASE" and foreign_lease(dst, msg):
