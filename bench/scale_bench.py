@@ -107,6 +107,7 @@ class TimedSim(FleetSim):
         self.on_tick = on_tick
         self.stamps: list[float] = []  # wall time tick k was first reached
         self.first_move: tuple[float, int, int] | None = None  # (wall, messages, bytes) at tick 0
+        self.first_move_cpu: float | None = None  # the process's CPU time at tick 0
 
     def _mark(self) -> None:
         now = time.perf_counter()
@@ -114,6 +115,7 @@ class TimedSim(FleetSim):
             self.stamps.append(now)
         if self.first_move is None and self.max_tick >= 0:
             self.first_move = (now, self.net.stats.messages, self.net.stats.bytes)
+            self.first_move_cpu = time.process_time()
         if self.on_tick:
             self.on_tick(self)
 
@@ -145,6 +147,7 @@ class Record:
     steady_s: float | None = None  # tick 0 until the end of run()
     ticks_per_s: float | None = None  # ticks / steady_s
     us_per_robot_tick: float | None = None  # steady_s / (ticks * N)
+    cpu_us_per_robot_tick: float | None = None  # the same in process CPU time (less noisy on a shared machine)
     us_per_robot_tick_whole: float | None = None  # wall_s / (ticks * N), start-up included
     us_per_robot_tick_late: float | None = None  # over the second half of the ticks only
     sim_ms_per_tick: float | None = None
@@ -158,6 +161,7 @@ class Record:
     jobs_published: int | None = None
     leader_changes: int | None = None
     shortcuts: str | None = None
+    digest: str | None = None  # the run's outcome (trajectories and job results): the same code, the same digest
     peak_rss_mb: float | None = None  # the process's peak so far
     error: str | None = None
     tick_wall_s: list[float] = field(default_factory=list, repr=False)  # since run() began, per tick
@@ -203,7 +207,7 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
         sim = TimedSim(sc, printer)
         t1 = time.perf_counter()
         res = sim.run()
-        t2 = time.perf_counter()
+        t2, cpu2 = time.perf_counter(), time.process_time()
         s = res.summary
         rec.summary = s
         rec.setup_s = t1 - t0
@@ -221,6 +225,7 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
             rec.steady_s = t2 - w0
             rec.ticks_per_s = rec.ticks / rec.steady_s
             rec.us_per_robot_tick = rec.steady_s / (rec.ticks * n) * 1e6
+            rec.cpu_us_per_robot_tick = (cpu2 - sim.first_move_cpu) / (rec.ticks * n) * 1e6
             st = sim.stamps
             if len(st) >= 3:
                 h = len(st) // 2
@@ -234,6 +239,7 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
         rec.jobs_done, rec.jobs_published = s["jobs_done"], s["jobs_published"]
         rec.leader_changes = s["leader_changes"]
         rec.shortcuts = s.get("shortcuts")
+        rec.digest = s.get("digest")
         rec.violations = {k: s[k] for k in SAFETY if s.get(k)}
         rec.status = "unsafe" if rec.violations else "ok"
         del sim, res
@@ -276,7 +282,8 @@ def timing_table(records: Sequence[Record]) -> str:
     base = next((r for r in records if r.robots == 100 and r.us_per_robot_tick), None)
     headers = ["robots", "zones", "robots/zone (max)", "jobs", "ticks", "setup s", "start-up s",
                "start-up sim ms", "wall s", "ticks/s", "target", "us/robot-tick", "x 100 row", "target",
-               "us/robot-tick 2nd half", "x 100 row", "us/robot-tick whole run", "sim ms/tick", "peak RSS MB"]
+               "us/robot-tick 2nd half", "x 100 row", "CPU us/robot-tick", "x 100 row", "us/robot-tick whole run",
+               "sim ms/tick", "peak RSS MB"]
     body = []
     for r in records:
         big = r.robots >= 10000
@@ -289,6 +296,8 @@ def timing_table(records: Sequence[Record]) -> str:
                      f"<= {TARGET_GROWTH:g}" if big else None,
                      fmt(r.us_per_robot_tick_late, 0),
                      fmt(ratio(r.us_per_robot_tick_late, base.us_per_robot_tick_late if base else None), 2),
+                     fmt(r.cpu_us_per_robot_tick, 0),
+                     fmt(ratio(r.cpu_us_per_robot_tick, base.cpu_us_per_robot_tick if base else None), 2),
                      fmt(r.us_per_robot_tick_whole, 0), fmt(r.sim_ms_per_tick, 1), fmt(r.peak_rss_mb, 0)])
     return markdown_table(headers, body)
 
@@ -297,7 +306,7 @@ def traffic_table(records: Sequence[Record]) -> str:
     base = next((r for r in records if r.robots == 100 and r.msgs_per_robot_tick), None)
     headers = ["robots", "msg/robot/tick", "x 100 row", "target", "bytes/robot/tick",
                "msg/robot/tick whole run", "bytes/robot/tick whole run", "collisions", "jobs done/published",
-               "leader changes", "status"]
+               "leader changes", "digest", "status"]
     body = []
     for r in records:
         status = {"ok": "ok", "unsafe": f"UNSAFE {r.violations}", "error": f"ERROR {r.error}"}[r.status]
@@ -306,7 +315,7 @@ def traffic_table(records: Sequence[Record]) -> str:
                      "constant (1.00)" if r.robots != 100 else None, fmt(r.bytes_per_robot_tick, 0),
                      fmt(r.msgs_per_robot_tick_whole, 2), fmt(r.bytes_per_robot_tick_whole, 0),
                      r.collisions, f"{r.jobs_done}/{r.jobs_published}" if r.jobs_done is not None else None,
-                     r.leader_changes, status])
+                     r.leader_changes, (r.digest or "–")[:16], status])
     return markdown_table(headers, body)
 
 
@@ -366,7 +375,8 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         ("Times are wall clock on a shared 2-core machine, measured around `FleetSim()` (setup: spawning the "
         "nodes) and `run()`, with a stamp when each tick is first reached: start-up = run() until the first "
         "move (tick 0; the elections), ticks/s and us/robot-tick = over the ticks after the first move "
-        "(timed, not from sim_ms); `2nd half` = over the second half of those ticks only (the first ticks "
+        "(timed, not from sim_ms); `CPU` = the same in the process's CPU time (other processes on the machine "
+        "inflate wall time more than CPU time); `2nd half` = over the second half of those ticks only (the first ticks "
         "after the first move carry one-off work, such as the guidance distance field of every robot's first "
         "goal, one full-map BFS each); `whole run` = the result's wall_s / (ticks x N), start-up included. "
         "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
@@ -480,7 +490,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             progress.done(f"{rec.ticks} ticks, setup {fmt_time(rec.setup_s)} s, start-up {fmt_time(rec.startup_s)} s, "
                           f"{fmt(rec.ticks_per_s, 3)} ticks/s, {fmt(rec.us_per_robot_tick, 0)} us/robot-tick, "
-                          f"{fmt(rec.msgs_per_robot_tick, 2)} msg/robot/tick, {rec.collisions} collisions"
+                          f"{fmt(rec.msgs_per_robot_tick, 2)} msg/robot/tick, {rec.collisions} collisions, "
+                          f"digest {(rec.digest or '–')[:16]}"
                           + (f" UNSAFE {rec.violations}" if rec.violations else ""))
         if rec.shortcuts:
             print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
