@@ -8,13 +8,19 @@ the controller's records are the ground truth of jobs.
 Shortcuts (``share=True``, the default; printed in the output): a payload
 is decoded once per publication and the decoded message handed to every
 receiver (and to the receivers of a byte-identical payload re-sent while
-it is among the latest DECODED_PER_ROBOT x N: the roles never modify a message
-they receive), and the robots share one ``ZonePlanner`` that resolves each
-(zone, tick, digest) once, and a re-announced leader assignment a robot
-already holds is not queued for it, nor a lease handed to a node it does
-not name (``stale.py``: their handlers would drop them untouched). Every
-payload is still encoded by its sender and strictly decoded. With ``share=False`` each robot decodes its own copy, runs its
+it is among the latest DECODED_PER_ROBOT x N: the roles never modify a
+message they receive), and the robots share one ``ZonePlanner`` that
+resolves each (zone, tick, digest) once, and a re-announced leader
+assignment a robot already holds is not queued for it, nor a lease handed
+to a node it does not name (``stale.py``: their handlers would drop them
+untouched). Every payload is still encoded by its sender and strictly
+decoded. With ``share=False`` each robot decodes its own copy, runs its
 own planner and gets every copy; the digest is the same (a test checks).
+
+Not shortcuts (nothing any role sees changes): the network draws its
+random numbers ahead in blocks (the same stream), a re-announcement's
+copies are fanned out with numpy, the cyclic garbage collector is paused
+during ``run()`` (see ``_loop``).
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ import gc
 import heapq
 import time as wallclock
 from collections import OrderedDict
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -41,6 +47,7 @@ from ..protocol.wire import DecodeError, decode, parse_channel
 from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
+from .fault_driver import FaultDriver
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
 from .results import SimResult
@@ -76,7 +83,7 @@ def random_starts(grid: Grid, n: int, rng: np.random.Generator) -> list[Cell]:
     return [int(c) for c in rng.choice(free, size=n, replace=False)]
 
 
-class FleetSim:
+class FleetSim(FaultDriver):
     def __init__(self, sc: Scenario, progress: Progress | None = None) -> None:
         self.sc, self.progress = sc, progress
         self.n = len(sc.starts)
@@ -399,93 +406,7 @@ class FleetSim:
             s = self.controller.summary()
             self.progress(tick, s["jobs_done"], len(self.sc.jobs))
 
-    # ----------------------------------------------------------- faults
-    def _due(self, tick: int) -> bool:
-        return self.max_tick >= tick or self.now >= tick * self.sc.step_ms * 4
-
-    def _faults(self) -> None:
-        while self.pending_faults and self._due(self.pending_faults[0].at):
-            self._start_fault(self.pending_faults.pop(0))
-        for ev in list(self.open_windows):
-            if self._due(ev.until):
-                self.open_windows.remove(ev)
-                self._end_fault(ev)
-
-    def _start_fault(self, ev: FaultEvent) -> None:
-        kind = ev.kind
-        if kind == "crash":
-            self._crash(_robot(ev.target), "crash")
-        elif kind == "crash-leader":
-            r = self._leader(ev.target)
-            if r is not None:
-                self._crash(r, f"leader of {ev.target or 'the busiest zone'}")
-        elif kind == "crash-super":
-            r = self._super()
-            if r is not None:
-                self._crash(r, "super-leader")
-        elif kind == "crash-random":
-            alive = sorted(self.nodes)
-            k = min(int(ev.value or 1), len(alive))
-            for r in sorted(int(x) for x in self.rng.choice(alive, size=k, replace=False)):
-                self._crash(r, "random")
-        elif kind == "restart":
-            for r in ([_robot(ev.target)] if ev.target else sorted(self.crashed)):
-                self._restart(r)
-        elif kind == "partition":
-            group = self._group(ev.target)
-            self.net.partition([group])
-            self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: partition {sorted(group)}")
-            self.open_windows.append(ev)
-        elif kind == "lossburst":
-            self.net.set_link(replace(self.sc.faults.link, loss=float(ev.value)))
-            self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: loss {ev.value}")
-            self.open_windows.append(ev)
-
-    def _end_fault(self, ev: FaultEvent) -> None:
-        if ev.kind == "partition":
-            self.net.partition(None)
-        elif ev.kind == "lossburst":
-            self.net.set_link(self.sc.faults.link)
-        self.healed_at_tick = max(self.healed_at_tick, self.max_tick)
-        self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: {ev.kind} healed")
-
-    def _leader(self, target: str | None) -> int | None:
-        if target is not None:
-            return self.leader_of.get(_zone(target))
-        pop: dict[int, int] = {}
-        for r in sorted(self.nodes):
-            z = self.sc.layout.owner(self.world.cell_of(r))
-            pop[z] = pop.get(z, 0) + 1
-        for z, _ in sorted(pop.items(), key=lambda x: (-x[1], x[0])):
-            if self.leader_of.get(z, -1) in self.nodes:
-                return self.leader_of[z]
-        return None
-
-    def _super(self) -> int | None:
-        for r in sorted(self.nodes):
-            if self.nodes[r].super is not None:
-                return r
-        return None
-
-    def _group(self, target: str | None) -> set[int]:
-        if target is None:
-            return set()
-        if target.startswith("leader="):
-            r = self._leader(target[7:])
-            return set() if r is None else {r}
-        if target.startswith("zone"):
-            z = _zone(target)
-            return {r for r in range(self.n) if self.sc.layout.owner(self.world.cell_of(r)) == z}
-        return {_robot(x) for x in target.split("+")}
-
     # ----------------------------------------------------------- results
     def _result(self, wall: float) -> SimResult:
         return SimResult.of(self, wall)
 
-
-def _robot(target: str | None) -> int:
-    return int(str(target).removeprefix("robot"))
-
-
-def _zone(target: str) -> int:
-    return int(target.removeprefix("zone"))
