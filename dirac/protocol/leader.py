@@ -144,7 +144,7 @@ class ZoneLeader(Membership):
         if not self._leased(now):
             return False
         return now >= self.deadline or (
-            now >= self.opened_at + self.cfg.join_wait_ms and self.expected <= set(self.states))
+            now >= self.opened_at + self.cfg.join_wait_ms and self.expected <= self.states.keys())
 
     def early_states(self) -> dict[int, m.agent_state_t]:
         early, self._early = self._early, {}
@@ -277,7 +277,7 @@ class ZoneLeader(Membership):
                     self.state.block_obstacle(msg.blocked_cell)
                 self.last_heard[msg.robot_id] = now
                 self.last_cell[msg.robot_id] = msg.cell
-                if all(s.robot_id in self.acks for s in self.snapshot.states):
+                if self.acks.keys() >= snap_mod.listed(self.snapshot).keys():  # every listed robot acked
                     return self._complete(now, False)
         elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
             if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone:
@@ -326,7 +326,7 @@ class ZoneLeader(Membership):
         if self.phase in (COLLECT, EXECUTE, RECOVER):
             t = min(t, self.deadline)
         ready_at = self.opened_at + self.cfg.join_wait_ms
-        if self.phase == COLLECT and self.expected <= set(self.states) and not self.unleased:
+        if self.phase == COLLECT and self.expected <= self.states.keys() and not self.unleased:
             t = min(t, ready_at)  # (without a lease, on_lease wakes it)
         return t
 

@@ -7,19 +7,29 @@ the controller's records are the ground truth of jobs.
 
 Shortcuts (``share=True``, the default; printed in the output): a payload
 is decoded once per publication and the decoded message handed to every
-receiver, and the robots share one ``ZonePlanner`` that resolves each
-(zone, tick, digest) once, and a re-announced leader assignment a robot
-already holds is not queued for it (``stale.py``: its handler would drop
-it untouched). Every payload is still encoded by its sender and strictly
+receiver (and to the receivers of a byte-identical payload re-sent while
+it is among the latest DECODED_PER_ROBOT x N: the roles never modify a
+message they receive), and the robots share one ``ZonePlanner`` that
+resolves each (zone, tick, digest) once, and a re-announced leader
+assignment a robot already holds is not queued for it, nor a lease handed
+to a node it does not name (``stale.py``: their handlers would drop them
+untouched). Every payload is still encoded by its sender and strictly
 decoded. With ``share=False`` each robot decodes its own copy, runs its
 own planner and gets every copy; the digest is the same (a test checks).
+
+Not shortcuts (nothing any role sees changes): the network draws its
+random numbers ahead in blocks (the same stream), a re-announcement's
+copies are fanned out with numpy, the cyclic garbage collector is paused
+during ``run()`` (see ``_loop``).
 """
 
 from __future__ import annotations
 
+import gc
 import heapq
 import time as wallclock
-from dataclasses import dataclass, field, replace
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -37,13 +47,16 @@ from ..protocol.wire import DecodeError, decode, parse_channel
 from ..world.distance import Distances
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
+from .fault_driver import FaultDriver
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
 from .results import SimResult
-from .stale import Parked, stale_assignment
+from .stale import Parked, StaleMemo, foreign_lease, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
+GC_STEPS = 1 << 22  # steps between garbage collections during a run (see FleetSim._loop)
+DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
 
 
@@ -70,7 +83,7 @@ def random_starts(grid: Grid, n: int, rng: np.random.Generator) -> list[Cell]:
     return [int(c) for c in rng.choice(free, size=n, replace=False)]
 
 
-class FleetSim:
+class FleetSim(FaultDriver):
     def __init__(self, sc: Scenario, progress: Progress | None = None) -> None:
         self.sc, self.progress = sc, progress
         self.n = len(sc.starts)
@@ -86,13 +99,20 @@ class FleetSim:
         self.seq = 0
         self.events: list = []  # (time, seq, dst, channel, data, msg)
         self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
+        # (channel, payload) -> decoded, the latest kept (re-sends come within a
+        # few rounds: about 8 publications per robot)
+        self._decoded: OrderedDict[tuple[str, bytes], object] = OrderedDict()
+        self._decoded_kept = DECODED_PER_ROBOT * self.n + 4096
         self.parked = Parked()  # deliveries not queued (share=True): see stale.py
+        self.stale = StaleMemo(self.n, 4 * len(sc.layout) + 64)  # who is known to find an assignment stale
         self._ctl_done = False  # controller.done(), recomputed after each controller call
+        self._ctl_due: float | None = None  # controller.deadline(), the same (set in __init__ below)
         self._world_due: float | None = None  # world.next_event_time(), valid unless _world_dirty
         self._world_dirty = True  # set by a command or a poll (nothing else changes the world)
         self.timers: list = []  # (time, seq, node)
-        self.scheduled: dict[int, float] = {}
+        self.scheduled: list[float | None] = [None] * self.n  # robot -> its timer's time (None: none)
         self.nodes: dict[int, Node] = {}
+        self._node: list[Node | None] = [None] * self.n  # the same as nodes, by robot id (hot lookups)
         self.incarnation = [0] * self.n
         self.stable: dict[int, dict[str, object]] = {}  # robot -> its disk (what it persisted), kept across crashes
         self.crashed: set[int] = set()
@@ -108,6 +128,7 @@ class FleetSim:
         self.pending_faults = sorted(sc.faults.events, key=lambda e: e.sort_key())
         self.open_windows: list[FaultEvent] = []
         self.healed_at_tick = 0
+        self._ctl_due = self.controller.deadline()
         for ch in ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS"):
             self.net.subscribe(CONTROLLER, ch)
         for r in range(self.n):
@@ -120,7 +141,7 @@ class FleetSim:
         node = Node(r, self.world.cell_of(r), sc.grid, sc.layout, sc.protocol, planner, self.cost, self.n,
                     incarnation=self.incarnation[r], now=self.now, balance=sc.balance,
                     stable=self.stable.get(r))
-        self.nodes[r] = node
+        self.nodes[r] = self._node[r] = node
         self._apply(r, node.start(self.now))
         self._reschedule(r)
 
@@ -128,9 +149,10 @@ class FleetSim:
         if r in self.crashed or r not in self.nodes:
             return
         del self.nodes[r]
+        self._node[r] = None
         self.crashed.add(r)
         self.net.unsubscribe_all(r)
-        self.scheduled.pop(r, None)
+        self.scheduled[r] = None
         self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: crash robot {r} ({why})")
 
     def _restart(self, r: int) -> None:
@@ -139,24 +161,27 @@ class FleetSim:
         self.crashed.discard(r)
         self.incarnation[r] += 1
         self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: restart robot {r}")
+        self.stale.forget(r)
         for ev in self.parked.take(r, self.last_event):  # a new node: what it would have been sent
             heapq.heappush(self.events, ev)
         self._spawn(r)
 
     def _reschedule(self, r: int) -> None:
-        node = self.nodes.get(r)
+        node = self._node[r]
         if node is None:
             return
-        t = max(node.next_deadline(), self.now)
-        if self.scheduled.get(r) != t:
+        t, now = node.next_deadline(), self.now
+        if now > t:  # (max(t, now))
+            t = now
+        if self.scheduled[r] != t:
             self.scheduled[r] = t
-            self.seq += 1
-            heapq.heappush(self.timers, (t, self.seq, r))
+            self.seq = seq = self.seq + 1
+            heapq.heappush(self.timers, (t, seq, r))
 
     # ----------------------------------------------------------- outputs
     def _apply(self, src: int, outputs) -> None:
         for o in outputs:
-            if isinstance(o, Publish):
+            if type(o) is Publish or isinstance(o, Publish):  # (the exact type first: hot)
                 self._publish(src, o)
             elif isinstance(o, Move):
                 self.world.command(self.now, o.robot, o.tick, o.cell)
@@ -169,30 +194,56 @@ class FleetSim:
                 self.net.unsubscribe(src, o.channel)
 
     def _publish(self, src: int, p: Publish) -> None:
-        msg = None
-        if self.sc.share:
-            try:
-                msg = decode(p.channel, p.data)
-            except DecodeError:
-                msg = None
+        msg = self._decode_shared(p) if self.sc.share else None
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
+        if topic == "DIRAC_LEADER" and msg is not None:
+            self._publish_assignment(src, p.channel, p.data, msg)
+            return
         events, push, seq = self.events, heapq.heappush, self.seq
         channel, data = p.channel, p.data
         times, dsts = self.net.send_arrays(self.now, src, channel, data)  # copy k has seq seq + 1 + k
-        if topic == "DIRAC_LEADER" and msg is not None:
-            nodes, queued = self.nodes, set()
-            for i, dst in enumerate(dsts):
-                node = nodes.get(dst)
-                if node is None or not stale_assignment(node, msg):
-                    queued.add(i)
-                    push(events, (times[i], seq + 1 + i, dst, channel, data, msg))
-            self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
-        else:
-            for k, (t, dst) in enumerate(zip(times, dsts), seq + 1):
-                push(events, (t, k, dst, channel, data, msg))
-        seq += len(times)
-        self.seq = seq
+        for k, (t, dst) in enumerate(zip(times, dsts), seq + 1):
+            push(events, (t, k, dst, channel, data, msg))
+        self.seq = seq + len(times)
+
+    def _publish_assignment(self, src: int, channel: str, data: bytes, msg) -> None:
+        """A leader assignment to the whole fleet: only the copies that may
+        change their receiver are queued, the others parked (stale.py)."""
+        events, push, seq, nodes = self.events, heapq.heappush, self.seq, self._node
+        times, dsts = self.net.send_numpy(self.now, src, channel, data)  # copy k has seq seq + 1 + k
+        known = self.stale.known(msg)
+        if len(dsts) and 0 <= dsts.min() and dsts.max() < self.n:
+            maybe = np.flatnonzero(~known[dsts])
+        else:  # (not robots only: check every copy)
+            maybe = np.arange(len(dsts))
+        queued = set()
+        for i, dst, t in zip(maybe.tolist(), dsts[maybe].tolist(), times[maybe].tolist()):
+            node = nodes[dst] if 0 <= dst < self.n else None
+            if node is None or not stale_assignment(node, msg):
+                queued.add(i)
+                push(events, (t, seq + 1 + i, dst, channel, data, msg))
+            elif 0 <= dst < self.n:
+                known[dst] = True
+        self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
+        self.seq = seq + len(times)
+
+    def _decode_shared(self, p: Publish):
+        """The payload decoded once for all its receivers, and for those of
+        any byte-identical payload sent since (re-sends: snapshots, acks); None
+        when it does not decode (each receiver then drops its copy itself)."""
+        key = (p.channel, p.data)
+        memo = self._decoded
+        msg = memo.get(key)
+        if msg is None:
+            try:
+                msg = decode(p.channel, p.data)
+            except DecodeError:
+                return None
+            memo[key] = msg
+            if len(memo) > self._decoded_kept:
+                memo.popitem(last=False)
+        return msg
 
     def _observe(self, topic: str, p: Publish, msg) -> None:
         """The simulator's own view of what was said: invariants and counts
@@ -218,10 +269,27 @@ class FleetSim:
     # ----------------------------------------------------------- the loop
     def run(self) -> "SimResult":
         start = wallclock.perf_counter()
+        was_enabled = gc.isenabled()
+        gc.disable()  # see _loop
+        gc.freeze()
+        try:
+            self._loop()
+        finally:
+            gc.unfreeze()
+            if was_enabled:
+                gc.enable()
+        return self._result(wallclock.perf_counter() - start)
+
+    def _loop(self) -> None:
+        """The events, in order, until the run ends. The cyclic garbage
+        collector is off meanwhile (what was there before is frozen) and
+        runs every GC_STEPS steps instead: the roles make next to no cyclic
+        garbage, and its automatic passes over a large fleet's live objects
+        cost a sixth of a 10,000-robot run. (It changes no decision.)"""
         sc = self.sc
         time_limit = sc.max_ticks * sc.step_ms * 20 + 60_000
         self._control(self.controller.on_timer(0.0))
-        same, last = 0, -1.0
+        same, last, steps = 0, -1.0, 0
         while True:
             t = self._next_time()
             if t is None or t > time_limit:
@@ -233,31 +301,34 @@ class FleetSim:
             if self.pending_faults or self.open_windows:
                 self._faults()
                 self._world_dirty = True
-            w = self._world_next()
+            w = self._world_next() if self._world_dirty else self._world_due
             self._step(w is not None and w <= t)
             if self._ctl_done or self.max_tick >= sc.max_ticks:
                 break
-        return self._result(wallclock.perf_counter() - start)
+            steps += 1
+            if steps % GC_STEPS == 0:
+                gc.collect()
 
     def _control(self, outputs) -> None:
-        """The controller's outputs; its done() changes only when it is called."""
+        """The controller's outputs; its done() and deadline() change only when it is called."""
         self._apply(CONTROLLER, outputs)
         self._ctl_done = self.controller.done()
+        self._ctl_due = self.controller.deadline()
 
     def _next_time(self) -> float | None:
         """The next time anything is due (tests wrap this: keep its signature)."""
         timers, scheduled = self.timers, self.scheduled
-        while timers and scheduled.get(timers[0][2]) != timers[0][0]:
+        while timers and scheduled[timers[0][2]] != timers[0][0]:
             heapq.heappop(timers)  # stale entry
         t = timers[0][0] if timers else None
         if self.events:
             e = self.events[0][0]
             if t is None or e < t:
                 t = e
-        w = self._world_next()
+        w = self._world_next() if self._world_dirty else self._world_due
         if w is not None and (t is None or w < t):
             t = w
-        c = self.controller.deadline()
+        c = self._ctl_due
         if c is not None and (t is None or c < t):
             t = c
         return t
@@ -271,44 +342,61 @@ class FleetSim:
         """Everything due at ``now``: the world's feedback (``poll``: the world
         has some due; a poll with none due changes nothing), deliveries, timers."""
         now = self.now
-        touched: set[int] = set()
+        touched: list[int] = []
         if poll:
             self._world_dirty = True
             for fb in self.world.poll(now):
                 node = self.nodes.get(fb.robot)
                 if node is not None:
                     self._apply(fb.robot, node.on_move_done(fb.tick, fb.cell, fb.ok, now))
-                    touched.add(fb.robot)
+                    touched.append(fb.robot)
                 if fb.tick > self.max_tick and fb.ok:
                     self._advance(fb.tick)
         events = self.events
+        if events and events[0][0] <= now:
+            self._deliver(now, touched)
+        timers = self.timers
+        if timers and timers[0][0] <= now:
+            scheduled, nodes = self.scheduled, self._node
+            while timers and timers[0][0] <= now:
+                _, _, r = heapq.heappop(timers)
+                if scheduled[r] is None or scheduled[r] > now:
+                    continue
+                scheduled[r] = None
+                node = nodes[r]
+                if node is not None:
+                    self._apply(r, node.on_timer(now))
+                    touched.append(r)
+        c = self._ctl_due
+        if c is not None and c <= now:
+            self._control(self.controller.on_timer(now))
+        if len(touched) == 1:
+            self._reschedule(touched[0])
+        elif touched:
+            for r in sorted(set(touched)):
+                self._reschedule(r)
+
+    def _deliver(self, now: float, touched: list[int]) -> None:
+        """Every delivery due at ``now``, in (time, seq) order (those it causes too)."""
+        events, nodes, pop, apply, n = self.events, self._node, heapq.heappop, self._apply, self.n
         while events and events[0][0] <= now:
-            ev = heapq.heappop(events)
+            ev = pop(events)
             self.last_event = ev[:2]
             _, _, dst, channel, data, msg = ev
             if dst == CONTROLLER:
                 self._control(self.controller.handle(channel, data, now))
                 continue
-            node = self.nodes.get(dst)
+            node = nodes[dst] if 0 <= dst < n else None
             if node is None:
                 continue
+            if msg is not None and channel == "DIRAC_LEASE" and foreign_lease(dst, msg):
+                continue  # (stale.py)
             out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
-            self._apply(dst, out)
-            touched.add(dst)
-        while self.timers and self.timers[0][0] <= now:
-            _, _, r = heapq.heappop(self.timers)
-            if self.scheduled.get(r) is None or self.scheduled[r] > now:
-                continue
-            del self.scheduled[r]
-            node = self.nodes.get(r)
-            if node is not None:
-                self._apply(r, node.on_timer(now))
-                touched.add(r)
-        c = self.controller.deadline()
-        if c is not None and c <= now:
-            self._control(self.controller.on_timer(now))
-        for r in sorted(touched):
-            self._reschedule(r)
+            if channel == "DIRAC_LEADER" and msg is not None and stale_assignment(node, msg):
+                self.stale.known(msg)[dst] = True  # handled: from now on stale for this node
+            if out:
+                apply(dst, out)
+            touched.append(dst)
 
     def _advance(self, tick: int) -> None:
         while self.max_tick < tick:
@@ -318,93 +406,7 @@ class FleetSim:
             s = self.controller.summary()
             self.progress(tick, s["jobs_done"], len(self.sc.jobs))
 
-    # ----------------------------------------------------------- faults
-    def _due(self, tick: int) -> bool:
-        return self.max_tick >= tick or self.now >= tick * self.sc.step_ms * 4
-
-    def _faults(self) -> None:
-        while self.pending_faults and self._due(self.pending_faults[0].at):
-            self._start_fault(self.pending_faults.pop(0))
-        for ev in list(self.open_windows):
-            if self._due(ev.until):
-                self.open_windows.remove(ev)
-                self._end_fault(ev)
-
-    def _start_fault(self, ev: FaultEvent) -> None:
-        kind = ev.kind
-        if kind == "crash":
-            self._crash(_robot(ev.target), "crash")
-        elif kind == "crash-leader":
-            r = self._leader(ev.target)
-            if r is not None:
-                self._crash(r, f"leader of {ev.target or 'the busiest zone'}")
-        elif kind == "crash-super":
-            r = self._super()
-            if r is not None:
-                self._crash(r, "super-leader")
-        elif kind == "crash-random":
-            alive = sorted(self.nodes)
-            k = min(int(ev.value or 1), len(alive))
-            for r in sorted(int(x) for x in self.rng.choice(alive, size=k, replace=False)):
-                self._crash(r, "random")
-        elif kind == "restart":
-            for r in ([_robot(ev.target)] if ev.target else sorted(self.crashed)):
-                self._restart(r)
-        elif kind == "partition":
-            group = self._group(ev.target)
-            self.net.partition([group])
-            self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: partition {sorted(group)}")
-            self.open_windows.append(ev)
-        elif kind == "lossburst":
-            self.net.set_link(replace(self.sc.faults.link, loss=float(ev.value)))
-            self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: loss {ev.value}")
-            self.open_windows.append(ev)
-
-    def _end_fault(self, ev: FaultEvent) -> None:
-        if ev.kind == "partition":
-            self.net.partition(None)
-        elif ev.kind == "lossburst":
-            self.net.set_link(self.sc.faults.link)
-        self.healed_at_tick = max(self.healed_at_tick, self.max_tick)
-        self.fault_log.append(f"t={self.now:.0f}ms tick {self.max_tick}: {ev.kind} healed")
-
-    def _leader(self, target: str | None) -> int | None:
-        if target is not None:
-            return self.leader_of.get(_zone(target))
-        pop: dict[int, int] = {}
-        for r in sorted(self.nodes):
-            z = self.sc.layout.owner(self.world.cell_of(r))
-            pop[z] = pop.get(z, 0) + 1
-        for z, _ in sorted(pop.items(), key=lambda x: (-x[1], x[0])):
-            if self.leader_of.get(z, -1) in self.nodes:
-                return self.leader_of[z]
-        return None
-
-    def _super(self) -> int | None:
-        for r in sorted(self.nodes):
-            if self.nodes[r].super is not None:
-                return r
-        return None
-
-    def _group(self, target: str | None) -> set[int]:
-        if target is None:
-            return set()
-        if target.startswith("leader="):
-            r = self._leader(target[7:])
-            return set() if r is None else {r}
-        if target.startswith("zone"):
-            z = _zone(target)
-            return {r for r in range(self.n) if self.sc.layout.owner(self.world.cell_of(r)) == z}
-        return {_robot(x) for x in target.split("+")}
-
     # ----------------------------------------------------------- results
     def _result(self, wall: float) -> SimResult:
         return SimResult.of(self, wall)
 
-
-def _robot(target: str | None) -> int:
-    return int(str(target).removeprefix("robot"))
-
-
-def _zone(target: str) -> int:
-    return int(target.removeprefix("zone"))

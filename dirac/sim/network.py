@@ -22,11 +22,13 @@ Returned order: the first copies in ascending destination order, then the
 second copies in ascending destination order; deliver by ``time``.
 
 Determinism: every random number comes from one ``numpy.random.Generator``
-(PCG64) seeded by ``seed``, drawn vectorised: one ``random((fields, n))``
-call per send, a row of ``n`` numbers for each active field (delay, reorder,
-loss, dup, in that order); the same sequence of calls gives the same
-deliveries. A field whose fault is off draws nothing, so a fault-free link
-with a fixed delay draws nothing at all.
+(PCG64) seeded by ``seed``: ``fields x n`` numbers per send, a row of ``n``
+for each active field (delay, reorder, loss, dup, in that order); the same
+sequence of sends gives the same deliveries. A field whose fault is off
+draws nothing, so a fault-free link with a fixed delay draws nothing at
+all. The numbers are drawn ahead in blocks of ``DRAW_BLOCK`` (one numpy call
+per block, not per send): the generator's stream is the same, so the
+deliveries are exactly those of one ``random((fields, n))`` call per send.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ import numpy as np
 
 NodeId = int
 """Robots are 0..N-1; the job controller is -1."""
+
+DRAW_BLOCK = 1 << 16  # uniforms drawn ahead at once
 
 
 @dataclass(frozen=True)
@@ -122,11 +126,21 @@ def _deliveries(times, dsts, channel: str, data: bytes) -> list[Delivery]:
 _tuple_new = tuple.__new__
 
 
-class _Targets(NamedTuple):
+class _Targets:
     """The subscribers one sender's group reaches on a channel (cached)."""
 
-    ids: tuple[int, ...]
-    cut: int
+    __slots__ = ("ids", "cut", "_array")
+
+    def __init__(self, ids: tuple[int, ...], cut: int) -> None:
+        self.ids, self.cut = ids, cut
+        self._array: np.ndarray | None = None
+
+    def array(self) -> np.ndarray:
+        """``ids`` as a read-only int64 array (made when first asked for)."""
+        if self._array is None:
+            self._array = np.array(self.ids, dtype=np.int64)
+            self._array.flags.writeable = False
+        return self._array
 
 
 class SimNetwork:
@@ -134,6 +148,9 @@ class SimNetwork:
 
     def __init__(self, seed: int, link: LinkModel = LinkModel()) -> None:
         self._rng = np.random.Generator(np.random.PCG64(seed))
+        self._drawn = np.empty(0)  # uniforms drawn ahead; the next unused at _next
+        self._drawn_list: list[float] = []  # the same, as floats
+        self._next = 0
         self._link = link
         self._subs: dict[str, set[int]] = {}
         self._node_channels: dict[int, set[str]] = {}
@@ -233,6 +250,31 @@ class SimNetwork:
 
     # -- sending ---------------------------------------------------------
 
+    def _uniforms(self, k: int) -> np.ndarray:
+        """The generator's next ``k`` uniforms on [0, 1) (a read-only view)."""
+        start, end = self._next, self._next + k
+        if end > len(self._drawn):
+            self._draw_ahead(k)
+            start, end = 0, k
+        self._next = end
+        return self._drawn[start:end]
+
+    def _uniform_list(self, k: int) -> list[float]:
+        """As :meth:`_uniforms`, as a list of floats (for a few receivers)."""
+        start, end = self._next, self._next + k
+        if end > len(self._drawn):
+            self._draw_ahead(k)
+            start, end = 0, k
+        self._next = end
+        return self._drawn_list[start:end]
+
+    def _draw_ahead(self, k: int) -> None:
+        """Keep the numbers not used yet and draw a new block (at least ``k``) after them."""
+        self._drawn = np.concatenate((self._drawn[self._next:], self._rng.random(max(DRAW_BLOCK, k))))
+        self._drawn.flags.writeable = False
+        self._drawn_list = self._drawn.tolist()
+        self._next = 0
+
     def send(self, now: float, src: int, channel: str, data: bytes) -> list[Delivery]:
         """Publish ``data`` on ``channel``; the copies that will arrive."""
         times, dsts = self.send_arrays(now, src, channel, data)
@@ -242,6 +284,15 @@ class SimNetwork:
         """As :meth:`send` (the same draws and counts), the copies as their
         arrival times and destinations, in the same order: no tuple per copy
         for a caller that drops most of them."""
+        return self._send(now, src, channel, data, False)
+
+    def send_numpy(self, now: float, src: int, channel: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`send_arrays` (the same draws, counts and order), as numpy
+        arrays (float64 times, int64 destinations): for a fan-out to a whole
+        fleet whose copies the caller mostly drops."""
+        return self._send(now, src, channel, data, True)
+
+    def _send(self, now: float, src: int, channel: str, data: bytes, arrays: bool):
         stats = self.stats
         size = len(data)
         stats.messages += 1
@@ -254,20 +305,28 @@ class SimNetwork:
         ids = targets.ids
         n = len(ids)
         if n == 0:
-            return [], ()
+            return (np.empty(0), np.empty(0, dtype=np.int64)) if arrays else ([], ())
         link = self._link
         lo, hi = link.delay_ms
         span = hi - lo
         first = now + lo
         if span == 0.0 and link.loss == 0.0 and link.dup == 0.0 and link.reorder == 0.0:
             stats.deliveries += n
-            return [first] * n, ids
+            return (np.full(n, first), targets.array()) if arrays else ([first] * n, ids)
 
         i = bisect_left(ids, src)
         me = i if i < n and ids[i] == src else -1
+        if not arrays and link.reorder == 0.0 and link.loss == 0.0 and link.dup == 0.0:
+            # a delay only (the fault-free link): in Python, the same numbers
+            # and arithmetic as the arrays below (u * span, then + first)
+            time_list = [x * span + first for x in self._uniform_list(n)]
+            if me >= 0:
+                time_list[me] = first
+            stats.deliveries += n
+            return time_list, ids
         # One draw for every active field, one row each: delay, reorder, loss, dup.
         rows = (span > 0.0) + (link.reorder > 0.0) + (link.loss > 0.0) + (link.dup > 0.0)
-        u = self._rng.random((rows, n))
+        u = self._uniforms(rows * n).reshape(rows, n)
         row = 0
         if span > 0.0:
             times = u[0] * span
@@ -288,12 +347,14 @@ class SimNetwork:
             row += 1
             if me >= 0:
                 keep[me] = True
-        time_list = times.tolist()
-        if keep is None:
-            out_t, out_d = time_list, ids
+        if arrays:
+            out_t, out_d = (times, targets.array()) if keep is None else (times[keep], targets.array()[keep])
+        elif keep is None:
+            out_t, out_d = times.tolist(), ids
         else:
             kept = keep.tolist()
-            out_t, out_d = list(compress(time_list, kept)), list(compress(ids, kept))
+            out_t, out_d = list(compress(times.tolist(), kept)), list(compress(ids, kept))
+        if keep is not None:
             stats.lost += n - len(out_t)
         if link.dup > 0.0:
             d = u[row]
@@ -305,8 +366,12 @@ class SimNetwork:
             again = np.flatnonzero(twice)
             if len(again):
                 later = times[again] + lo + span * (d[again] / link.dup)
-                out_t = list(out_t) + later.tolist()
-                out_d = list(out_d) + [ids[j] for j in again.tolist()]
+                if arrays:
+                    out_t = np.concatenate((out_t, later))
+                    out_d = np.concatenate((out_d, targets.array()[again]))
+                else:
+                    out_t = list(out_t) + later.tolist()
+                    out_d = list(out_d) + [ids[j] for j in again.tolist()]
                 stats.duplicated += len(again)
         stats.deliveries += len(out_t)
         return out_t, out_d
