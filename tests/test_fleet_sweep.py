@@ -49,15 +49,10 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (3 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
-# All slow, not stuck: given 1000 ticks they finish, at ticks 159, 154 and
-# 159 (seeds 5 and 478: both super-leaders crashed, restarts late; a
-# successor starts a lease's rounds on, and its neighbours wait for it).
-KNOWN: dict[int, str] = {
-    5: 'unfinished: 2/3 jobs done in 150 ticks',
-    207: 'unfinished: 2/3 jobs done in 150 ticks',
-    478: 'unfinished: 2/3 jobs done in 150 ticks',
-}
+# (0 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``):
+# every seed finishes in 150 ticks with no violation. A seed listed here is
+# a strict xfail that says what fails and how to replay it.
+KNOWN: dict[int, str] = {}
 
 
 def plan(seed: int) -> FaultPlan:

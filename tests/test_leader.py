@@ -279,3 +279,27 @@ def test_a_later_floor_during_recovery_is_where_recovery_ends():
     ldr.on_timer(0.0)
     out = ldr.on_timer(2 * CFG.state_timeout_ms)
     assert msgs(out, "ROUND_DONE")[0].tick == 12 and ldr.tick == 13
+
+
+def test_the_snapshot_is_re_sent_soon_to_who_lacks_it_not_while_every_member_moves():
+    """A member that has not acked the snapshot may have lost it: re-sent
+    after retransmit_ms. Once every member acked it, only tick acks are
+    missing, and those come after a move: no re-send before a round passed."""
+    ldr = started_leader()
+    t0 = ldr.opened_at
+    for s in (state(1, 9, 0), state(2, 10, 0)):
+        ldr.handle("DB_UPDATE", s, t0)
+    (sn,) = msgs(ldr.on_timer(t0 + CFG.join_wait_ms), "SNAPSHOT")
+    decided = t0 + CFG.join_wait_ms
+    sa = m.state_ack_t()
+    sa.robot_id, sa.zone, sa.term, sa.tick, sa.digest = 1, 0, TERM, 0, sn.digest
+    ldr.handle("STATE_ACK", sa, decided + 1)
+    assert len(msgs(ldr.on_timer(decided + CFG.retransmit_ms), "SNAPSHOT")) == 1  # robot 2 may lack it
+    sa.robot_id = 2
+    ldr.handle("STATE_ACK", sa, decided + CFG.retransmit_ms + 1)
+    t = decided + 2 * CFG.retransmit_ms
+    while t < decided + CFG.round_ms:
+        assert msgs(ldr.on_timer(t), "SNAPSHOT") == []  # both move: nothing to re-send
+        t += 5.0
+    assert ldr.next_deadline() <= decided + CFG.round_ms
+    assert len(msgs(ldr.on_timer(decided + CFG.round_ms), "SNAPSHOT")) == 1  # a tick ack may be lost

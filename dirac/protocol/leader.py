@@ -186,6 +186,7 @@ class ZoneLeader(Membership):
         )
         z.members = set(listed)
         self.phase = EXECUTE
+        self.decided_at = now
         self.deadline = now + self.cfg.exec_timeout_ms
         self.resend_at = now + self.cfg.retransmit_ms
         self.stats["rounds"] += 1
@@ -362,12 +363,7 @@ class ZoneLeader(Membership):
             if now >= self.deadline:
                 out += self._complete(now, True)
             elif now >= self.resend_at:
-                # soon while someone may lack the snapshot; slowly while only
-                # tick acks are missing (moves take their time; a lost ack is re-sent)
-                out.append(self._snapshot_out)
-                lacking = any(s.robot_id not in self.state_acks and s.robot_id not in self.acks
-                              for s in self.snapshot.states)
-                self.resend_at = now + self.cfg.retransmit_ms * (1 if lacking else 4)
+                out += self._resend_snapshot(now)
         elif self.phase == WAIT:
             out += self._try_open(now)
             if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it
@@ -382,6 +378,23 @@ class ZoneLeader(Membership):
         if self.resend_at <= now:
             self.resend_at = now + self.cfg.retransmit_ms
         return out
+
+
+    def _resend_snapshot(self, now: float) -> list[Output]:
+        """EXECUTE: soon while a member may lack the snapshot (it has not
+        acked it); once every member has it, only the tick acks are missing,
+        and they come after a move: the snapshot (which a member that moved
+        answers with its ack again) goes out a round after, if they are still
+        missing, not while the robots move (a third of a fleet's deliveries)."""
+        lacking = any(r not in self.state_acks and r not in self.acks for r in snap_mod.listed(self.snapshot))
+        if lacking:
+            self.resend_at = now + self.cfg.retransmit_ms
+            return [self._snapshot_out]
+        if now < self.decided_at + self.cfg.round_ms:
+            self.resend_at = self.decided_at + self.cfg.round_ms
+            return []
+        self.resend_at = now + 4 * self.cfg.retransmit_ms
+        return [self._snapshot_out]
 
 
 def latest_members(s: m.zone_snapshot_t | None) -> list[int]:
