@@ -8,7 +8,8 @@ from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Persist, Publish, Subscribe, Unsubscribe
 from dirac.protocol.jobs import path_cost
 from dirac.protocol.node import Node
-from dirac.protocol.superleader import VACANT, Vote
+from dirac.protocol.superleader import VACANT
+from dirac.protocol.voter import Vote
 from dirac.protocol.planner import ZonePlanner
 from dirac.world.distance import Distances
 from dirac.world.grid import Grid

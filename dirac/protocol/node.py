@@ -27,7 +27,8 @@ from .jobs import CostFn
 from .leader import ZoneLeader
 from .planner import ZonePlanner
 from .snapshot import newer
-from .superleader import FIRST_TERM, TERM_SHIFT, VACANT, SuperLeader, Voter
+from .superleader import FIRST_TERM, TERM_SHIFT, VACANT, SuperLeader
+from .voter import Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
