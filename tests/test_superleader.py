@@ -15,6 +15,7 @@ from dirac.world.zones import ZoneLayout
 CFG = ProtocolConfig()
 LEASE_ROUNDS = math.ceil(CFG.lease_ms / CFG.round_ms) + 1
 LAYOUT = ZoneLayout(30, 30, 3, 3, 1)
+T1, T2 = 1 << 24, 2 << 24  # leader terms named by super-leader terms 1 and 2: T1 | n
 
 
 def msgs(outputs, channel_end):
@@ -76,17 +77,17 @@ def test_names_the_reporter_closest_to_the_centroid_after_its_grace():
 def test_lease_only_with_a_majority_of_distinct_robots():
     sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
-    sl.leaders[4] = (7, 99)
+    sl.leaders[4] = (7, T1 | 99)
     sl.elected_at = -1e9  # its votes are old news
-    assert msgs(sl.on_summary(summary(4, 7, 99, t, pop=5), t), "LEASE") == []  # 5 of 10 is no majority
+    assert msgs(sl.on_summary(summary(4, 7, T1 | 99, t, pop=5), t), "LEASE") == []  # 5 of 10 is no majority
     r = report(400, 2, 9, t)  # a robot of zone 4 reporting too is no sixth robot
     sl.on_report(r, t)
     assert not sl.confident(t)
-    sl.leaders[0] = (2, 98)
-    sl.on_summary(summary(0, 2, 98, t, pop=1), t)
+    sl.leaders[0] = (2, T1 | 98)
+    sl.on_summary(summary(0, 2, T1 | 98, t, pop=1), t)
     assert sl.confident(t)
-    (lease,) = msgs(sl.on_summary(summary(4, 7, 99, t, pop=5), t), "LEASE")
-    assert (lease.zone, lease.leader_id, lease.leader_term, lease.stamp) == (4, 7, 99, int(t))
+    (lease,) = msgs(sl.on_summary(summary(4, 7, T1 | 99, t, pop=5), t), "LEASE")
+    assert (lease.zone, lease.leader_id, lease.leader_term, lease.stamp) == (4, 7, T1 | 99, int(t))
     assert not sl.confident(t + CFG.confidence_ms + 1)  # heard from nobody since
 
 
@@ -97,13 +98,13 @@ def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
     t = sl.grace_until + 1
     sl.elected_at = -1e9
     for zone, tick in ((1, 40), (4, 23)):  # zone 1 is zone 4's neighbour
-        s = summary(zone, zone + 10, 50, t, pop=6)
+        s = summary(zone, zone + 10, T1 | 50, t, pop=6)
         s.tick = tick
-        sl.leaders[zone] = (zone + 10, 50)
+        sl.leaders[zone] = (zone + 10, T1 | 50)
         out = sl.on_summary(s, t)
     assert msgs(out, "LEASE") == []
     (a,) = msgs(out, "DIRAC_LEADER")
-    assert (a.zone, a.leader_id) == (4, 14) and a.leader_term > 50 and a.tick >= 40
+    assert (a.zone, a.leader_id) == (4, 14) and a.leader_term not in (T1 | 50, 0) and a.leader_term >> 24 == 1 and a.tick >= 40
 
 
 def test_a_leader_named_afresh_starts_on_its_neighbours_clock_not_a_lease_past_its_own():
@@ -123,6 +124,25 @@ def test_a_leader_named_afresh_starts_on_its_neighbours_clock_not_a_lease_past_i
     assert a.zone == 4 and a.tick == 40
 
 
+def test_a_leader_an_earlier_super_leader_named_is_named_afresh_not_leased():
+    """Learnt from its summary after a failover: the earlier super-leader may
+    have named another for its zone since (it was cut off), unheard of here;
+    leased, both would run the same rounds (sweep seed 7320)."""
+    sl = SuperLeader(0, 11, 10, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    sl.elected_at = -1e9
+    old_term = (1 << 24) | 21
+    s = summary(4, 2, old_term, t, pop=6)
+    s.tick = 33
+    out = sl.on_summary(s, t)
+    assert msgs(out, "LEASE") == []
+    (a,) = msgs(out, "DIRAC_LEADER")
+    assert (a.zone, a.leader_id) == (4, 2) and a.leader_term >> 24 == 11 and a.tick == 34
+    s.term = a.leader_term  # its summaries in the new term are leased
+    (lease,) = msgs(sl.on_summary(s, t), "LEASE")
+    assert lease.leader_term == a.leader_term
+
+
 def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():
     """Zone 1's leader was just named to start past round 47 (a lease's
     rounds on): it waits at 47-48 for zone 4, which is at 40 and leased, not
@@ -132,13 +152,13 @@ def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():
     t = sl.grace_until + 1
     sl.elected_at = -1e9
     sl.floors[1], sl.last_tick[1] = 47, 48
-    sl.leaders[1], sl.leaders[4] = (11, 50), (14, 60)
-    s = summary(4, 14, 60, t, pop=6)
+    sl.leaders[1], sl.leaders[4] = (11, T2 | 50), (14, T2 | 60)
+    s = summary(4, 14, T2 | 60, t, pop=6)
     s.tick = 40
     assert msgs(sl.on_summary(s, t), "LEASE") and not msgs(sl.on_summary(s, t), "DIRAC_LEADER")
     sl.last_tick[1] = 49
     (a,) = msgs(sl.on_summary(s, t), "DIRAC_LEADER")
-    assert a.zone == 4 and a.leader_term > 60
+    assert a.zone == 4 and a.leader_term != T2 | 60 and a.leader_term >> 24 == 2
 
 
 @pytest.mark.parametrize("own, nbrs, floor", [
@@ -179,16 +199,16 @@ def test_the_first_super_leader_names_leaders_on_the_neighbours_clock():
 
 def test_hysteresis_before_handing_leadership_over():
     sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
-    sl.leaders[4] = (7, 99)
+    sl.leaders[4] = (7, T1 | 99)
     t = sl.grace_until + 1
     for i in range(CFG.hysteresis - 1):
-        sl.on_summary(summary(4, 7, 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
+        sl.on_summary(summary(4, 7, T1 | 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
     assert [a for a in msgs(sl._elect(t), "DIRAC_LEADER") if a.zone == 4] == []  # not yet
-    sl.on_summary(summary(4, 7, 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
+    sl.on_summary(summary(4, 7, T1 | 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
     t2 = t + CFG.lease_ms + 1  # the old leader's lease must run out first
-    sl.on_summary(summary(4, 7, 99, t2, pop=6, cand=3, cand_d=1, lead_d=40), t2)
+    sl.on_summary(summary(4, 7, T1 | 99, t2, pop=6, cand=3, cand_d=1, lead_d=40), t2)
     sl.next_beat = t2
-    named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != 99}
+    named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != T1 | 99}
     assert named[4].leader_id == 3
 
 
@@ -207,8 +227,8 @@ def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
     sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
     for z, (leader, idle, jobs) in {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}.items():
-        sl.leaders[z] = (leader, 10 + z)
-        sl.on_summary(summary(z, leader, 10 + z, t, pop=5, idle=idle, open_jobs=jobs), t)
+        sl.leaders[z] = (leader, T1 | (10 + z))
+        sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs), t)
     out = sl._balance(t)
     (mm,) = msgs(out, "MANDATE")
     # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:

@@ -107,6 +107,14 @@ class SuperLeader:
         # its naming, not by rounds this zone ran (it waits for this zone)
         ahead = [t for n in self.layout.neighbours(s.zone)
                  if (t := self.last_tick.get(n, -1)) > self.floors.get(n, -1) + 1]
+        if s.term >> TERM_SHIFT < self.term:
+            # learnt after a failover: named by an earlier super-leader, which
+            # may have named another since, unheard of (cut off, this one
+            # went on leading): both would run the same rounds (sweep seed
+            # 7320: round 34 of zone 4). No lease: named afresh in our term,
+            # past the rounds its zone and neighbours were heard at
+            self.past[s.zone] = 1
+            return [self._name(s.zone, s.leader_id, now)]
         if ahead and s.tick < max(ahead) - STALE_TICKS:
             # a leader cut off while its zone went on under another (since
             # lost, with the old super-leader): it would run those rounds
