@@ -16,7 +16,9 @@ re-elected when the leader goes silent, or when another member has been
 closer for ``hysteresis`` summaries in a row (no flapping). A zone's new
 leader is named only once its old leader's lease has run out. Leader terms
 are ``super_term << 24 | n``: strictly increasing per zone across
-super-leaders.
+super-leaders. After a failover, a leader an earlier super-leader named is
+named afresh (a new term, past the rounds its zone may have run), not
+leased: the earlier one may have named another since, unheard of here.
 
 Balancing: a daisy chain. For each zone with more open jobs than idle
 robots, the nearest zone (zone hops) with idle robots to spare is told to
