@@ -175,3 +175,22 @@ def test_named_with_no_floor_after_a_failover_it_starts_past_what_the_zone_can_h
     first.agent.seen.saw(0, 46, 1000.0)
     first.handle("DIRAC_LEADER", assign(0, 1, (1 << 24) | 1, 1), 3600.0)
     assert first.leading[0].tick == 0
+
+
+def test_named_with_no_floor_and_knowing_nothing_it_waits_for_a_re_announcement():
+    """Restarted, it has heard of no round of the zone: its recovery waits
+    for the super-leader's re-announcement, whose floor it starts past
+    (sweep seed 1458: round 22 of zone 7 run twice)."""
+    from dirac.protocol.leader import FLOOR_WAIT_BEATS, RECOVER
+    n = node(robot=1, cell=9)
+    n.start(0.0)
+    term = (3 << 24) | 1
+    n.handle("DIRAC_LEADER", assign(0, 1, term, 3), 1000.0)
+    ldr = n.leading[0]
+    assert ldr.floorless and ldr.deadline == 1000.0 + FLOOR_WAIT_BEATS * CFG.heartbeat_ms
+    n.on_timer(1000.0 + 2 * CFG.state_timeout_ms + 1)  # a plain recovery would be over
+    assert ldr.phase == RECOVER
+    n.handle("DIRAC_LEADER", assign(0, 1, term, 3, tick=30), 1500.0)
+    assert not ldr.floorless and ldr.tick == 31
+    n.on_timer(1500.0 + 2 * CFG.state_timeout_ms)
+    assert ldr.phase != RECOVER and ldr.tick >= 30

@@ -32,6 +32,11 @@ from .zone_jobs import ZoneJobs
 from .zone_state import ZoneState
 from .wire import zone_channel
 
+# a leader named with no floor after a failover waits this many super-leader
+# heartbeats for a re-announcement with one (the super-leader re-announces
+# every leader each fifth heartbeat, and learns its zones' rounds meanwhile)
+FLOOR_WAIT_BEATS = 10
+
 
 class ZoneLeader(Membership):
     """Leader of one zone for one term."""
@@ -41,7 +46,7 @@ class ZoneLeader(Membership):
         config: ProtocolConfig, leaders: Mapping[int, tuple[int, int]],
         latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
         my_cell: Callable[[], Cell], lease_until: float = 0.0, vacant: AbstractSet[int] = frozenset(),
-        previous: int | None = None,
+        previous: int | None = None, floorless: bool = False,
     ) -> None:
         """``previous``: the zone's last leader; recovery waits for its
         hand-over (its last snapshot) as for a member's, up to the timeout."""
@@ -71,6 +76,7 @@ class ZoneLeader(Membership):
         self.next_roll_call = now  # WAIT: re-send the snapshot, so members answer
         self._snapshot_out: Output | None = None  # the snapshot this leader decided last, encoded
         self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0}
+        self.floorless = floorless  # named knowing no round to start past: recovery waits for one
         self._begin_recovery(now, latest)
 
     # ----------------------------------------------------------- channels
@@ -96,10 +102,15 @@ class ZoneLeader(Membership):
         self.expected = set(latest_members(latest))
         self.states: dict[int, m.agent_state_t] = {}
         self.deadline = now + 2 * self.cfg.state_timeout_ms
+        if self.floorless:  # until the super-leader's next re-announcement gives a floor (raise_floor)
+            self.deadline = now + FLOOR_WAIT_BEATS * self.cfg.heartbeat_ms
         self.resend_at = now  # the tick goes out at the first on_timer
 
     def _recovered_early(self, now: float) -> None:
-        """Every member and the previous leader answered: no need to wait."""
+        """Every member and the previous leader answered: no need to wait
+        (for them: a floorless leader still waits for its floor)."""
+        if self.floorless:
+            return
         if self.expected <= set(self.states) and self.previous in (None, *self.states):
             self.deadline = now
 
@@ -311,6 +322,9 @@ class ZoneLeader(Membership):
             return []
         if self.phase == RECOVER:
             self.tick = max(self.tick, floor + 1)
+            if self.floorless and floor >= 0:
+                self.floorless = False
+                self.deadline = min(self.deadline, now + 2 * self.cfg.state_timeout_ms)
             return []
         if floor < self.tick:
             return []

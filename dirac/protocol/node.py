@@ -248,6 +248,7 @@ class Node:
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
                 start, max(self.agent.committed, self._floor(a, now)), now, lambda: self.agent.cell,
                 vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
+                floorless=self._floor(a, now) < 0 and a.super_term > FIRST_TERM,
             )
             self.handover.pop(a.zone, None)
         return []
@@ -257,7 +258,9 @@ class Node:
         heard nothing of the zone nor of its neighbours names it with no floor
         (-1): its last leader, cut off, may have run rounds nobody else heard
         of, so we start past all it can have run since we last heard of the
-        zone (sweep seed 7630: round 47 of zone 2 run twice)."""
+        zone (sweep seed 7630: round 47 of zone 2 run twice). Knowing
+        nothing of it either (restarted), the leader waits for the floor of
+        a re-announcement (``ZoneLeader.floorless``; sweep seed 1458)."""
         if a.tick < 0 and a.super_term > FIRST_TERM:
             return self.agent.seen.bound(a.zone, now)
         return a.tick
