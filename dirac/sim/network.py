@@ -250,22 +250,23 @@ class SimNetwork:
 
     # -- sending ---------------------------------------------------------
 
-    def _uniforms(self, k: int) -> np.ndarray:
-        """The generator's next ``k`` uniforms on [0, 1) (a read-only view)."""
+    def _take(self, k: int) -> tuple[int, int]:
+        """Positions of the generator's next ``k`` uniforms in the drawn block."""
         start, end = self._next, self._next + k
         if end > len(self._drawn):
             self._draw_ahead(k)
             start, end = 0, k
         self._next = end
+        return start, end
+
+    def _uniforms(self, k: int) -> np.ndarray:
+        """The generator's next ``k`` uniforms on [0, 1) (a read-only view)."""
+        start, end = self._take(k)
         return self._drawn[start:end]
 
     def _uniform_list(self, k: int) -> list[float]:
         """As :meth:`_uniforms`, as a list of floats (for a few receivers)."""
-        start, end = self._next, self._next + k
-        if end > len(self._drawn):
-            self._draw_ahead(k)
-            start, end = 0, k
-        self._next = end
+        start, end = self._take(k)
         return self._drawn_list[start:end]
 
     def _draw_ahead(self, k: int) -> None:
