@@ -244,11 +244,12 @@ class Node:
             own = self.handover.get(a.zone)  # its own last snapshot, when it led the zone before
             if own is not None and newer(own[0], start):
                 start = own[0]
+            floor = self._floor(a, now)
             self.leading[a.zone] = ZoneLeader(
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
-                start, max(self.agent.committed, self._floor(a, now)), now, lambda: self.agent.cell,
+                start, max(self.agent.committed, floor), now, lambda: self.agent.cell,
                 vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
-                floorless=self._floor(a, now) < 0 and a.super_term > FIRST_TERM,
+                floorless=floor < 0 and a.super_term > FIRST_TERM,
             )
             self.handover.pop(a.zone, None)
         return []
