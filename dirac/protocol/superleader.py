@@ -105,10 +105,6 @@ class SuperLeader:
             self.better[s.zone] = 0
         if now < self.grace_until or not self.confident(now) or self.better[s.zone] >= self.cfg.hysteresis:
             return []
-        # a neighbour no further than the round after its floor is ahead by
-        # its naming, not by rounds this zone ran (it waits for this zone)
-        ahead = [t for n in self.layout.neighbours(s.zone)
-                 if (t := self.last_tick.get(n, -1)) > self.floors.get(n, -1) + 1]
         if s.term >> TERM_SHIFT < self.term:
             # learnt after a failover: named by an earlier super-leader, which
             # may have named another since, unheard of (cut off, this one
@@ -117,6 +113,10 @@ class SuperLeader:
             # past the rounds its zone and neighbours were heard at
             self.past[s.zone] = 1
             return [self._name(s.zone, s.leader_id, now)]
+        # a neighbour no further than the round after its floor is ahead by
+        # its naming, not by rounds this zone ran (it waits for this zone)
+        ahead = [t for n in self.layout.neighbours(s.zone)
+                 if (t := self.last_tick.get(n, -1)) > self.floors.get(n, -1) + 1]
         if ahead and s.tick < max(ahead) - STALE_TICKS:
             # a leader cut off while its zone went on under another (since
             # lost, with the old super-leader): it would run those rounds
