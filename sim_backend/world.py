@@ -243,15 +243,25 @@ class World(_Interlock):
         (Waits are not moves and are not logged.)"""
         return [tuple(row) for row in self._log_array().tolist()]
 
-    def digest(self) -> str:
-        """SHA-256 hex of the sorted executed-move log and the final positions:
+    def digest(self, upto_tick: int | None = None) -> str:
+        """SHA-256 hex of the sorted executed-move log and the positions:
         little-endian int64 ``(tick, robot, from, to)`` rows, then ``(robot,
-        cell)`` rows.  No float times in it: equal runs give equal digests."""
+        cell)`` rows.  No float times in it: equal runs give equal digests.
+        ``upto_tick``: only the moves of ticks <= it, and the positions they
+        leave, so that a run's digest does not depend on how long the robots
+        went on moving after its outcome was settled (nor on wall time)."""
         h = hashlib.sha256(b"dirac-world-v1\n")
         m = self._log_array()
+        if upto_tick is None:
+            pos = np.array(list(self.positions.items()), dtype="<i8").reshape(-1, 2)
+        else:
+            m = m[m[:, 0] <= upto_tick]
+            at = dict(self._starts)
+            for _, rid, _, to in m.tolist():  # sorted by tick: the last move wins
+                at[rid] = to
+            pos = np.array(sorted(at.items()), dtype="<i8").reshape(-1, 2)
         h.update(len(m).to_bytes(8, "little"))
         h.update(m.astype("<i8").tobytes())
-        pos = np.array(list(self.positions.items()), dtype="<i8").reshape(-1, 2)
         h.update(pos.tobytes())
         return h.hexdigest()
 

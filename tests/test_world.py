@@ -586,6 +586,24 @@ def test_digest_is_deterministic_and_sensitive() -> None:
     assert len(a.digest()) == 64
 
 
+def test_digest_up_to_a_tick_ignores_later_moves() -> None:
+    a = _run()
+    last = max(t for t, *_ in a.log())
+    assert a.digest(upto_tick=last) == a.digest()  # nothing after the last move: the whole digest
+    # a world stopped after tick 3: the same moves up to 3, the same positions they leave
+    w = World(G, {1: 0, 2: 1, 3: 10})
+    w.command(0.0, 1, 1, 1)
+    w.command(3.0, 2, 1, 2)
+    w.command(4.0, 3, 1, 9)
+    w.poll(200.0)
+    w.command(200.0, 2, 2, 3)
+    w.command(210.0, 3, 3, 8)
+    w.poll(5000.0)
+    assert [m for m in a.log() if m[0] <= 3] == w.log()
+    assert a.digest(upto_tick=3) == w.digest() == w.digest(upto_tick=3)
+    assert a.digest(upto_tick=3) != a.digest() and a.digest(upto_tick=1) != a.digest(upto_tick=3)
+
+
 def test_identical_runs_give_identical_feedback() -> None:
     def run() -> list[Feedback]:
         w = World(G, {1: 0, 2: 1, 3: 2, 4: 3})

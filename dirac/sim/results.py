@@ -5,7 +5,7 @@ from __future__ import annotations
 import bisect
 import hashlib
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
@@ -27,9 +27,9 @@ class SimResult:
         done = [(j, r.done) for j, r in recs.items() if r.done is not None]
         lat = [tick_at(sim, d.ms) - tick_at(sim, recs[j].published_ms) for j, d in done]
         lost = lost_jobs(sim)
-        h = hashlib.sha256(sim.world.digest().encode())
-        for j, d in done:
-            h.update(f"{j}:{d.robot}:{d.tick};".encode())
+        makespan = max((d.tick for _, d in done), default=0)
+        settled = makespan if ctl.done() else ticks
+        digest = run_digest(sim.world.digest(upto_tick=settled), [(j, d.robot, d.tick) for j, d in done])
         stats = sim.net.stats
         robot_ticks = max(1, sim.n * max(ticks, 1))
         summary = {
@@ -39,7 +39,7 @@ class SimResult:
             "jobs_duplicated": s["jobs_duplicated"], "jobs_open": s["jobs_open"],
             "finished": ctl.done(),
             "collisions": sim.world.collisions(), "ticks": ticks,
-            "makespan": max((d.tick for _, d in done), default=0),
+            "makespan": makespan,
             "mean_job_latency": float(np.mean(lat)) if lat else None,
             "p95_job_latency": float(np.percentile(lat, 95)) if lat else None,
             "leader_changes": sim.leader_changes,
@@ -52,7 +52,7 @@ class SimResult:
             "shortcuts": ("decode once per publication (and once for byte-identical re-sends), one shared planner, "
                           "re-announced leader assignments a robot already holds not queued, a lease handed only to the "
                           "leader it names") if sc.share else "none",
-            "digest": h.hexdigest(),
+            "digest": digest,
         }
         return cls(summary, sim.fault_log)
 
@@ -61,6 +61,18 @@ class SimResult:
         s = self.summary
         return {k: s[k] for k in ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits",
                                   "two_supers_in_a_term") if s[k]}
+
+
+def run_digest(world_digest: str, done: Iterable[tuple[int, int, int]]) -> str:
+    """A run's outcome: the world's digest (its moves up to the tick the
+    outcome was settled at: the makespan when every job is done, else the
+    last tick) and each done job's (job, robot, tick), in job order. The
+    in-process simulator and ``dirac launch`` compute it alike, so the two
+    can be compared."""
+    h = hashlib.sha256(world_digest.encode())
+    for j, robot, tick in sorted(done):
+        h.update(f"{j}:{robot}:{tick};".encode())
+    return h.hexdigest()
 
 
 def tick_at(sim: "FleetSim", ms: float | None) -> int:
