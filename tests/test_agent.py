@@ -167,7 +167,7 @@ def test_a_robot_ahead_of_its_jobs_zone_still_reports_the_job_done():
     a = agent(cell=9)
     a.goal, a.job_id, a.status, a.reporting, a.committed = 9, 11, m.agent_state_t.ON_JOB, 11, 5
     out = a.on_tick(tick(5), 100.0)  # tick 5 < k = 6: late
-    assert [r.job_id for r in pub(out, "JOB_REPORT")] == [11] and pub(out, "DB_UPDATE")
+    assert [s.reached_job for s in pub(out, "DB_UPDATE")] == [11]
 
 
 def test_a_zone_left_hears_farewells_every_round_then_ever_more_rarely():

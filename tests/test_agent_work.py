@@ -22,9 +22,8 @@ def test_takes_its_job_reports_it_first_and_drops_it_when_confirmed():
     a._bookkeep(True, None, ())
     assert a.reporting == 11
     out = a.on_tick(tick(1), 3.0)
-    assert [x.job_id for x in pub(out, "JOB_REPORT")] == [11]
-    assert [o.channel for o in out][-1].endswith("DB_UPDATE")  # the report goes before the state
-    st = pub(out, "DB_UPDATE")[0]
+    (st,) = pub(out, "DB_UPDATE")
+    assert st.reached_job == 11 and st.n_bids == 0  # the report rides in the state; on a job: no bids
     done = snap.build(0, 0, T, 1, [st], [], [], [], [], [(11, 1, 1)])
     out = a.on_snapshot(done, 4.0)
     (mv,) = [o for o in out if isinstance(o, Move)]

@@ -24,9 +24,12 @@ def msgs(outputs, topic):
     return [decode(o.channel, o.data) for o in outputs if isinstance(o, Publish) and o.channel.endswith(topic)]
 
 
-def state(robot, cell, tick, committed=None, status=m.agent_state_t.IDLE):
+def state(robot, cell, tick, committed=None, status=m.agent_state_t.IDLE, bids=(), reached=-1):
+    """A member's state; ``bids``: (job, cost) pairs it carries, ``reached``: the job it reports done."""
     s = to_message(RobotState(robot, cell), 0, tick, TERM, cell, LAYOUT.memberships(cell),
                    committed_tick=tick - 1 if committed is None else committed, status=status)
+    s.n_bids, s.bid_jobs, s.bid_costs = len(bids), [j for j, _ in bids], [c for _, c in bids]
+    s.reached_job = reached
     return s
 
 
@@ -159,21 +162,14 @@ def test_job_held_acked_after_commit_assigned_to_cheapest_bidder_and_confirmed()
     assert [x.job_id for x in sn.jobs] == [42] and list(sn.assignments) == []
     assert [(a.job_id, a.status) for a in msgs(out, "DIRAC_JOB_ACK")] == [(42, m.job_ack_t.ACCEPTED)]
     assert msgs(ldr.on_job(j, 400.0), "DIRAC_JOB_ACK")[0].status == m.job_ack_t.DUPLICATE
-    for robot, cost in ((1, 4), (2, 3)):
-        b = m.job_bid_t()
-        b.robot_id, b.zone, b.job_id, b.tick, b.cost = robot, 0, 42, 1, cost
-        ldr.handle("JOB_BID", b, 400.0)
-    sn, out = run_round(ldr, 400.0, [state(1, 9, 1), state(2, 10, 1)])
+    # the bids come in the states: cheapest (robot 2) wins
+    sn, out = run_round(ldr, 400.0, [state(1, 9, 1, bids=[(42, 4)]), state(2, 10, 1, bids=[(42, 3)])])
     assert [(a.job_id, a.robot_id) for a in sn.assignments] == [(42, 2)]
     assert [a.robot_id for a in msgs(out, "DIRAC_ASSIGNMENTS")] == [2]
-    rep = m.job_done_t()
-    rep.job_id, rep.robot_id, rep.zone, rep.term = 42, 1, 0, -1  # not its job: ignored
-    ldr.handle("JOB_REPORT", rep, 500.0)
-    sn, out = run_round(ldr, 500.0, [state(1, 9, 2), state(2, 10, 2, status=m.agent_state_t.ON_JOB)])
+    # robot 1 reports job 42 done: not its job, ignored
+    sn, out = run_round(ldr, 500.0, [state(1, 9, 2, reached=42), state(2, 10, 2, status=m.agent_state_t.ON_JOB)])
     assert [a.job_id for a in sn.assignments] == [42] and msgs(out, "DIRAC_JOB_DONE") == []
-    rep.robot_id = 2
-    ldr.handle("JOB_REPORT", rep, 600.0)
-    sn, out = run_round(ldr, 600.0, [state(1, 9, 3), state(2, 10, 3)])
+    sn, out = run_round(ldr, 600.0, [state(1, 9, 3), state(2, 10, 3, reached=42)])
     assert list(sn.jobs) == [] and list(sn.done_jobs) == [42] and list(sn.done_robots) == [2]
     (done,) = msgs(out, "DIRAC_JOB_DONE")
     assert (done.job_id, done.robot_id, done.term, done.cell) == (42, 2, TERM, j.cell)

@@ -169,7 +169,10 @@ def test_named_with_no_floor_after_a_failover_it_starts_past_what_the_zone_can_h
     n.start(0.0)
     n.agent.seen.saw(0, 46, 1000.0)
     n.handle("DIRAC_LEADER", assign(0, 1, (3 << 24) | 1, 3), 3600.0)
-    assert n.leading[0].tick == 46 + 26 + 1 + 1  # recovery: the round after the floor
+    ldr = n.leading[0]
+    assert ldr.tick == 0 and ldr.floor == 46 + 26 + 1  # its recovery tick: what it knows; the floor kept
+    n.on_timer(ldr.deadline)  # recovery over, nobody answered (no hand-over): past the floor
+    assert ldr.phase != "recover" and ldr.tick == 46 + 26 + 1  # its first round: the one after
     first = node(robot=1, cell=9)  # in the first term, -1 is the fleet's start
     first.start(0.0)
     first.agent.seen.saw(0, 46, 1000.0)
@@ -191,6 +194,8 @@ def test_named_with_no_floor_and_knowing_nothing_it_waits_for_a_re_announcement(
     n.on_timer(1000.0 + 2 * CFG.state_timeout_ms + 1)  # a plain recovery would be over
     assert ldr.phase == RECOVER
     n.handle("DIRAC_LEADER", assign(0, 1, term, 3, tick=30), 1500.0)
-    assert not ldr.floorless and ldr.tick == 31
+    assert not ldr.floorless and ldr.raised == 30
+    n.on_timer(ldr.deadline)
+    assert ldr.phase != RECOVER and ldr.tick == 30  # its first round: 31
     n.on_timer(1500.0 + 2 * CFG.state_timeout_ms)
     assert ldr.phase != RECOVER and ldr.tick >= 30

@@ -32,6 +32,8 @@ class ZoneRound(RuleBasedStateMachine):
         self.accepted: set[int] = set()
         self.committed_jobs: set[int] = set()  # in a snapshot whose round completed
         self.confirmed: dict[int, int] = {}
+        self.bids: dict[int, dict[int, int]] = {}  # robot -> job -> cost, carried by its next state
+        self.reached: dict[int, int] = {}  # robot -> job it reports done in its next state
         self.ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0,
                               vacant={1})  # the neighbour zone: rounds follow each other freely
         self.ldr.on_timer(0.0)
@@ -66,6 +68,9 @@ class ZoneRound(RuleBasedStateMachine):
         for r in sorted(robots):
             s = to_message(RobotState(r, CELLS[r]), 0, self.ldr.tick, TERM, CELLS[r], (0,),
                            committed_tick=self.ldr.tick - 1, status=m.agent_state_t.IDLE)
+            bids = sorted(self.bids.pop(r, {}).items())
+            s.n_bids, s.bid_jobs, s.bid_costs = len(bids), [j for j, _ in bids], [c for _, c in bids]
+            s.reached_job = self.reached.pop(r, -1)
             self.feed(self.ldr.handle("DB_UPDATE", s, self.now))
 
     @rule(robots=st.sets(st.sampled_from(ROBOTS)))
@@ -87,15 +92,11 @@ class ZoneRound(RuleBasedStateMachine):
 
     @rule(robot=st.sampled_from(ROBOTS), job=st.integers(0, 5), cost=st.integers(0, 9))
     def bid(self, robot, job, cost):
-        b = m.job_bid_t()
-        b.robot_id, b.zone, b.job_id, b.tick, b.cost = robot, 0, job, self.ldr.tick, cost
-        self.feed(self.ldr.handle("JOB_BID", b, self.now))
+        self.bids.setdefault(robot, {})[job] = cost  # (in its next state)
 
     @rule(robot=st.sampled_from(ROBOTS), job=st.integers(0, 5))
     def report(self, robot, job):
-        d = m.job_done_t()
-        d.job_id, d.robot_id, d.zone, d.term = job, robot, 0, -1
-        self.feed(self.ldr.handle("JOB_REPORT", d, self.now))
+        self.reached[robot] = job  # (in its next state)
 
     @rule(dt=st.sampled_from([1.0, CFG.join_wait_ms, CFG.retransmit_ms, CFG.state_timeout_ms, CFG.round_ms,
                               CFG.exec_timeout_ms]))

@@ -7,7 +7,7 @@ import pytest
 
 from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Publish
-from dirac.protocol.superleader import STALE_TICKS as STALE, VACANT, SuperLeader
+from dirac.protocol.superleader import MANDATES_PER_EPOCH, STALE_TICKS as STALE, VACANT, SuperLeader
 from dirac.protocol.voter import Voter
 from dirac.protocol.wire import decode
 from dirac.world.zones import ZoneLayout
@@ -44,8 +44,9 @@ def test_a_super_leader_steps_down_for_a_newer_term():
     assert voters[0].elected is None and voters[0].super_id == 1
 
 
-def summary(zone, leader, term, now, pop=5, cand=-1, cand_d=-1, lead_d=0, idle=0, open_jobs=0):
+def summary(zone, leader, term, now, pop=5, cand=-1, cand_d=-1, lead_d=0, idle=0, open_jobs=0, epoch=-1):
     s = m.zone_summary_t()
+    s.epoch = epoch
     s.zone, s.leader_id, s.term, s.population, s.stamp = zone, leader, term, pop, int(now)
     s.home_robots = [100 * zone + i for i in range(pop)]  # distinct robots per zone
     s.n_home = pop
@@ -224,16 +225,24 @@ def test_silent_leader_of_an_empty_zone_leaves_it_vacant():
 
 
 def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
+    """On an epoch's summaries, once every led zone's is in; carried out
+    mandate_lead rounds later, with an id of the epoch's."""
     sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
-    for z, (leader, idle, jobs) in {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}.items():
+    zones = {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}
+    for z, (leader, _, _) in zones.items():
         sl.leaders[z] = (leader, T1 | (10 + z))
-        sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs), t)
-    out = sl._balance(t)
+    out = []
+    for i, (z, (leader, idle, jobs)) in enumerate(zones.items()):
+        assert msgs(out, "MANDATE") == []  # not before every led zone's summary of the epoch
+        out = sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs, epoch=30), t)
     (mm,) = msgs(out, "MANDATE")
     # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:
     # the first hop of 6 -> 2 is 3 or 7 (side neighbours), never a diagonal jump
     assert mm.from_zone == 6 and mm.to_zone in (3, 7) and mm.count == 4
+    assert mm.tick == 30 + CFG.mandate_lead and mm.mandate_id == 30 * MANDATES_PER_EPOCH
+    again = sl.on_summary(summary(6, 4, T1 | 16, t, pop=5, idle=4, epoch=30), t)
+    assert msgs(again, "MANDATE") == []  # an epoch is balanced once
 
 
 def test_a_super_leader_without_its_majority_abdicates_before_an_election_can_end():

@@ -31,10 +31,18 @@ def job(job_id, cell, held=0):
     return j
 
 
-def member(robot, cell, status=S.IDLE):
+def member(robot, cell, status=S.IDLE, bids=(), reached=-1):
     s = m.agent_state_t()
     s.robot_id, s.cell, s.status, s.job_id = robot, cell, status, -1
+    s.n_bids, s.bid_jobs, s.bid_costs = len(bids), [j for j, _ in bids], [c for _, c in bids]
+    s.reached_job = reached
     return s
+
+
+def heard_step(zj, z, listed, tick):
+    """The round's step as the leader runs it: what the states carry, then the step."""
+    zj.heard(listed)
+    return zj.step(z, listed, tick)
 
 
 def said(out, channel):
@@ -90,17 +98,11 @@ def test_the_cheapest_bidder_gets_the_job_and_its_report_is_confirmed_at_commit(
     zj.step(z, {}, 1)
     zj.committed(z)
     zj.new_round()
-    for robot, cost in ((1, 5), (2, 3)):
-        b = m.job_bid_t()
-        b.robot_id, b.job_id, b.cost = robot, 8, cost
-        zj.on_bid(b)
-    (a,) = said(zj.step(z, {1: member(1, 10), 2: member(2, 11)}, 2), "DIRAC_ASSIGNMENTS")
+    listed = {1: member(1, 10, bids=[(8, 5)]), 2: member(2, 11, bids=[(8, 3)])}
+    (a,) = said(heard_step(zj, z, listed, 2), "DIRAC_ASSIGNMENTS")
     assert (a.job_id, a.robot_id, a.cost, a.tick, a.term) == (8, 2, 3, 2, TERM)
     zj.new_round()
-    rep = m.job_done_t()
-    rep.job_id, rep.robot_id = 8, 2
-    zj.on_report(rep)
-    zj.step(z, {2: member(2, 9, S.ON_JOB)}, 3)
+    heard_step(zj, z, {2: member(2, 9, S.ON_JOB, reached=8)}, 3)
     assert z.done[8] == (2, 3) and 8 not in z.pool
     (d,) = said(zj.committed(z), "DIRAC_JOB_DONE")
     assert (d.job_id, d.robot_id, d.tick) == (8, 2, 3)
@@ -109,9 +111,11 @@ def test_the_cheapest_bidder_gets_the_job_and_its_report_is_confirmed_at_commit(
 def test_a_mandate_sends_the_idle_robot_nearest_the_target_once():
     zj, z = jobs(), ZoneState()
     md = m.migration_mandate_t()
-    md.mandate_id, md.from_zone, md.to_zone, md.count = 3, 0, 1, 1
+    md.mandate_id, md.from_zone, md.to_zone, md.count, md.tick = 3, 0, 1, 1, 5
     zj.on_mandate(md)
     near, far = GRID.cell(2, 3), GRID.cell(2, 0)
+    zj.step(z, {1: member(1, far), 2: member(2, near)}, 4)  # its round is 5: held till then
+    assert not [j for j in z.assigned if j < 0] and 3 in zj.mandates
     zj.step(z, {1: member(1, far), 2: member(2, near)}, 5)
     (mid,) = [j for j in z.assigned if j < 0]
     assert mid == -1 - 3 * MIGRATIONS_PER_MANDATE and z.assigned[mid].robot_id == 2
@@ -131,24 +135,16 @@ def test_a_poll_of_an_assigned_job_the_controller_did_not_hear_assigned_gets_the
     assert [(a.job_id, a.robot_id) for a in said(out, "DIRAC_ASSIGNMENTS")] == ([(9, 3)] if again else [])
 
 
-def bid(robot, job_id, cost):
-    b = m.job_bid_t()
-    b.robot_id, b.job_id, b.cost = robot, job_id, cost
-    return b
-
-
 def test_an_inherited_open_job_is_given_out_only_once_the_controller_names_it_again():
     """The snapshot a new leader starts from may predate rounds its old
     leader ran before dying: a job done in those must not be done again
     (10,000-seed sweep seed 746). The controller polls every undone job."""
     zj, z = jobs(), ZoneState()
     z.pool[1] = job(1, 9)  # inherited
-    zj.on_bid(bid(2, 1, 4))
-    assert said(zj.step(z, {2: member(2, 10)}, 5), "DIRAC_ASSIGNMENTS") == []
+    assert said(heard_step(zj, z, {2: member(2, 10, bids=[(1, 4)])}, 5), "DIRAC_ASSIGNMENTS") == []
     zj.new_round()
     zj.on_job(job(1, 9, m.job_t.ACCEPTED), z, True)  # polled: not done yet
-    zj.on_bid(bid(2, 1, 4))
-    (a,) = said(zj.step(z, {2: member(2, 10)}, 6), "DIRAC_ASSIGNMENTS")
+    (a,) = said(heard_step(zj, z, {2: member(2, 10, bids=[(1, 4)])}, 6), "DIRAC_ASSIGNMENTS")
     assert (a.job_id, a.robot_id) == (1, 2)
 
 

@@ -143,7 +143,7 @@ class Agent(Work):
         if t.tick < self.k:  # a new leader recovering, or late: tell it where we are
             # (and what we finished: a zone always a tick behind our other zone
             # would otherwise never hear of the job done on its cell)
-            out = self._report(t) + [publish(zone_channel(t.zone, "DB_UPDATE"), self._state(t.zone, t.tick, t.term))]
+            out = [publish(zone_channel(t.zone, "DB_UPDATE"), self._reported(self._state(t.zone, t.tick, t.term), t))]
             mine = self.latest.get(t.zone)
             if mine is not None and mine.tick >= t.tick:
                 r = m.resync_response_t()
@@ -181,28 +181,23 @@ class Agent(Work):
         return out
 
     def _submit(self, t: m.tick_t) -> list[Output]:
-        """Bids and a job report first: the state may be the last one the
-        leader waits for, and it decides on arrival."""
+        """The state for the round, with this member's bids and the job it
+        reached: one datagram, so the leader decides on all of it or none."""
         z = t.zone
-        out = self._report(t)
+        s = self._reported(self._state(z, t.tick, t.term), t)
         snap = self.latest.get(z)
         if self.status == S.IDLE and self.reporting is None and snap is not None:
             taken = {a.job_id for a in snap.assignments}
             open_jobs = [j for j in snap.jobs if j.job_id not in taken]
-            for job_id, c in choose_bids(self.cell, open_jobs, self.cost, self.cfg.bids_per_zone):
-                b = m.job_bid_t()
-                b.robot_id, b.zone, b.job_id, b.tick, b.cost = self.robot, z, job_id, t.tick, c
-                out.append(publish(zone_channel(z, "JOB_BID"), b))
-        out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, t.tick, t.term)))
-        return out
+            bids = choose_bids(self.cell, open_jobs, self.cost, self.cfg.bids_per_zone)
+            s.n_bids, s.bid_jobs, s.bid_costs = len(bids), [j for j, _ in bids], [c for _, c in bids]
+        return [publish(zone_channel(z, "DB_UPDATE"), s)]
 
-    def _report(self, t: m.tick_t) -> list[Output]:
+    def _reported(self, s: m.agent_state_t, t: m.tick_t) -> m.agent_state_t:
         """The job reached, to its zone, until the zone's snapshot confirms it."""
-        if self.reporting is None or self.layout.owner(self.goal) != t.zone:
-            return []
-        d = m.job_done_t()
-        d.job_id, d.robot_id, d.zone, d.term, d.tick, d.cell = self.reporting, self.robot, t.zone, -1, t.tick, self.cell
-        return [publish(zone_channel(t.zone, "JOB_REPORT"), d)]
+        if self.reporting is not None and self.layout.owner(self.goal) == t.zone:
+            s.reached_job = self.reporting
+        return s
 
     def _state(self, zone: int, tick: int, term: int) -> m.agent_state_t:
         s = self.planning_state()

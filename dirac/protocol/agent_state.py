@@ -41,6 +41,7 @@ def to_message(
         m.evict_cell = ev.cell
         m.evict_job_priority, m.evict_waiting, m.evict_rank = ev.key[0], ev.key[1] - 1, ev.key[2]
         m.evict_pusher = -ev.key[3]
+    m.n_bids, m.bid_jobs, m.bid_costs, m.reached_job = 0, [], [], NONE
     return m
 
 

@@ -21,7 +21,7 @@ class ProtocolConfig:
     # it would race the fleet's clock ahead
     round_ms: float = 100.0
     join_wait_ms: float = 10.0  # leader: a round stays open this long for joiners
-    tick_wait_ms: float = 60.0  # agent: wait this long for every zone's tick
+    tick_wait_ms: float = 700.0  # agent: wait this long for every zone's tick
     leader_timeout_ms: float = 800.0  # member: no tick this long -> leaderless
     report_ms: float = 300.0  # leaderless member: election report period
     # super-leader
@@ -31,7 +31,10 @@ class ProtocolConfig:
     election_ms: float = 800.0  # no super heartbeat this long -> candidacy
     election_stagger_ms: float = 15.0  # ... plus this per robot id (no split votes)
     confidence_ms: float = 400.0  # majority must be heard within this window
-    balance_ms: float = 1500.0  # load-balancing decision period
+    # load balancing: on the zones' summaries of every balance_ticks-th round
+    # (an epoch), carried out mandate_lead rounds later (time to reach the leaders)
+    balance_ticks: int = 15
+    mandate_lead: int = 5
     hysteresis: int = 20  # summaries a better leader candidate must lead
     handover_ms: float = 3000.0  # a deposed leader offers its last snapshot to the next this long
     # jobs

@@ -27,7 +27,7 @@ from .config import ProtocolConfig
 from .io import Output, Persist, publish
 from .leader_members import COLLECT, EXECUTE, RECOVER, WAIT, Membership
 from .snapshot import Blocked
-from .summary import zone_summary
+from .summary import NO_EPOCH, epoch_counts, zone_summary
 from .zone_jobs import ZoneJobs
 from .zone_state import ZoneState
 from .wire import zone_channel
@@ -46,10 +46,12 @@ class ZoneLeader(Membership):
         config: ProtocolConfig, leaders: Mapping[int, tuple[int, int]],
         latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
         my_cell: Callable[[], Cell], lease_until: float = 0.0, vacant: AbstractSet[int] = frozenset(),
-        previous: int | None = None, floorless: bool = False,
+        previous: int | None = None, floorless: bool = False, floor: int = -1,
     ) -> None:
         """``previous``: the zone's last leader; recovery waits for its
-        hand-over (its last snapshot) as for a member's, up to the timeout."""
+        hand-over (its last snapshot) as for a member's, up to the timeout.
+        ``floor``: the round the super-leader named us to start past, unless
+        the previous leader hands over (then its last snapshot says)."""
         self.zone, self.me, self.term = zone, me, term
         self.grid, self.layout, self.cfg = grid, layout, config
         self.leaders = leaders  # zone -> (leader, term), the node's view
@@ -73,16 +75,22 @@ class ZoneLeader(Membership):
         self.stopped = False
         self.unleased = False  # a decision waits for a lease
         self.next_summary = now
+        self.epoch_counts = NO_EPOCH  # the latest epoch's balancing counts (summary.py)
         self.next_roll_call = now  # WAIT: re-send the snapshot, so members answer
         self._snapshot_out: Output | None = None  # the snapshot this leader decided last, encoded
         self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0}
         self.floorless = floorless  # named knowing no round to start past: recovery waits for one
+        # the previous leader handed over its last snapshot: the zone's rounds are
+        # known exactly, and the round its floor leaves for it need not be skipped
+        self.handed = False
+        self.floor = floor
+        self.raised = -1  # the floor of a re-announcement during recovery (raise_floor)
         self._begin_recovery(now, latest)
 
     # ----------------------------------------------------------- channels
     def channels(self) -> list[str]:
         own = [zone_channel(self.zone, t) for t in
-               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOB_BID", "JOB_REPORT", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE")]
+               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE")]
         return own + [zone_channel(n, "ROUND_DONE") for n in self.layout.neighbours(self.zone)]
 
     def _ch(self, topic: str) -> str:
@@ -111,7 +119,9 @@ class ZoneLeader(Membership):
         (for them: a floorless leader still waits for its floor)."""
         if self.floorless:
             return
-        if self.expected <= set(self.states) and self.previous in (None, *self.states):
+        # the previous leader's hand-over, not its state: only the hand-over
+        # lets the next round follow its last one whatever the timing
+        if self.expected <= set(self.states) and self.previous is None:
             self.deadline = now
 
     def _end_recovery(self, now: float) -> list[Output]:
@@ -120,7 +130,10 @@ class ZoneLeader(Membership):
             self.state = ZoneState.from_snapshot(best)
         # neighbours run at most one round ahead of this zone: a leader that
         # knows nothing (restarted, alone) still starts on the fleet's clock
-        top = max([best.tick if best else -1, self.tick - 1]
+        # handed over: the next round is the one after the previous leader's
+        # last (same for any timing of the renaming: no round skipped)
+        floor = self.raised if self.handed else max(self.floor, self.raised)
+        top = max([best.tick if best else -1, self.tick - 1, floor]
                   + [s.committed_tick for s in self.states.values()]
                   + [t - 1 for t in self.nbr_done.values()])
         for r, s in self.states.items():
@@ -130,6 +143,8 @@ class ZoneLeader(Membership):
             if cells:
                 c = min(cells)
                 self.state.cells[r] = frozenset((c, *self.grid.neighbors(c)))
+        if self.handed:  # the zone's last round: its open jobs need no word from the controller
+            self.jobs.verified.update(self.state.pool)
         self.tick = top
         self.phase = WAIT
         self._seat_joiners()
@@ -190,6 +205,7 @@ class ZoneLeader(Membership):
             blocked += [Blocked(r, c) for c in z.cells.get(r, ())]
         for r in listed:
             self.absent.pop(r, None)
+        self.jobs.heard(self.states)
         out = self.jobs.step(z, listed, k)
         self.snapshot = snap_mod.build(
             self.zone, self.me, self.term, k, listed.values(), z.pool.values(), z.assigned.values(),
@@ -226,6 +242,9 @@ class ZoneLeader(Membership):
             del z.cells[r]  # left the zone
         self.phase = WAIT
         out = [publish(self._ch("ROUND_DONE"), self._round_done())] + self.jobs.committed(z)
+        if self.tick > 0 and self.tick % self.cfg.balance_ticks == 0:  # an epoch: balanced on
+            self.epoch_counts = epoch_counts(self)
+            out.append(publish("DIRAC_ZONE_SUMMARY", zone_summary(self, now, False)))
         return out + self._try_open(now)
 
     def _try_open(self, now: float) -> list[Output]:
@@ -272,11 +291,7 @@ class ZoneLeader(Membership):
             return []
         if topic == "DB_UPDATE":
             return self._on_state(msg, now)
-        if topic == "JOB_BID" and self.phase == COLLECT and msg.tick == self.tick:
-            self.jobs.on_bid(msg)
-        elif topic == "JOB_REPORT" and self.phase == COLLECT and msg.term == -1:
-            self.jobs.on_report(msg)
-        elif topic == "STATE_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
+        if topic == "STATE_ACK" and msg.term == self.term and msg.tick == self.tick and self.phase == EXECUTE:
             self.state_acks.add(msg.robot_id)
         elif topic == "TICK_ACK" and msg.term == self.term and self.phase == WAIT:
             self.last_heard[msg.robot_id] = now  # an answer to the snapshot re-sent while waiting
@@ -296,7 +311,7 @@ class ZoneLeader(Membership):
                 if snap_mod.newer(msg.snapshot, self.best):
                     self.best = msg.snapshot
                 if msg.robot_id == self.previous:
-                    self.previous = None  # handed over
+                    self.previous, self.handed = None, True  # handed over
                     self._recovered_early(now)
         elif topic == "JOIN":
             return self._on_join(msg)
@@ -320,8 +335,8 @@ class ZoneLeader(Membership):
         again (sweep seed 2227: round 76 of zone 0 run twice)."""
         if self.stopped or self.stats["rounds"]:
             return []
-        if self.phase == RECOVER:
-            self.tick = max(self.tick, floor + 1)
+        if self.phase == RECOVER:  # (its recovery tick stays: members answer it as they are)
+            self.raised = max(self.raised, floor)
             if self.floorless and floor >= 0:
                 self.floorless = False
                 self.deadline = min(self.deadline, now + 2 * self.cfg.state_timeout_ms)

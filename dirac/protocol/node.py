@@ -247,9 +247,9 @@ class Node:
             floor = self._floor(a, now)
             self.leading[a.zone] = ZoneLeader(
                 a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
-                start, max(self.agent.committed, floor), now, lambda: self.agent.cell,
+                start, self.agent.committed, now, lambda: self.agent.cell,
                 vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
-                floorless=floor < 0 and a.super_term > FIRST_TERM,
+                floorless=floor < 0 and a.super_term > FIRST_TERM, floor=floor,
             )
             self.handover.pop(a.zone, None)
         return []

@@ -40,6 +40,7 @@ from .wire import zone_channel
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
 TERM_SHIFT = 24  # a zone leader's term is super_term << TERM_SHIFT | n
+MANDATES_PER_EPOCH = 1 << 10  # mandate ids: epoch x this + n
 STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
 
@@ -70,7 +71,8 @@ class SuperLeader:
         self.unconfident_since: float | None = None
         self.abdicated = False  # cut off long enough for an election elsewhere: never act again
         self.next_beat = now
-        self.next_balance = now + config.balance_ms
+        self.epochs: dict[int, dict[int, m.zone_summary_t]] = {}  # epoch -> zone -> its epoch summary
+        self.balanced = -1  # the latest epoch balanced on
         self.beats = 0
         self.stats = {"leader_changes": 0, "mandates": 0}
 
@@ -97,6 +99,10 @@ class SuperLeader:
         if cur != (s.leader_id, s.term):
             return []
         self.summaries[s.zone] = (s, now)
+        return self._epoch(s, now) + self._renew(s, now)
+
+    def _renew(self, s: m.zone_summary_t, now: float) -> list[Output]:
+        """A summary from the zone's leader: its lease renewed, or it renamed."""
         if s.tick >= self.last_tick.get(s.zone, -1):
             self.last_tick[s.zone], self.tick_from[s.zone] = s.tick, s.term
         if s.candidate_id >= 0 and s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4:
@@ -172,9 +178,6 @@ class SuperLeader:
             out += [publish("DIRAC_LEADER", self._assignment(z, l, t)) for z, (l, t) in sorted(self.leaders.items())]
         if now >= self.grace_until:
             out += self._elect(now)
-            if self.balance and now >= self.next_balance:
-                self.next_balance = now + self.cfg.balance_ms
-                out += self._balance(now)
         return out
 
     def _assignment(self, zone: int, leader: int, term: int) -> m.leader_assignment_t:
@@ -269,10 +272,24 @@ class SuperLeader:
         self.floors[zone] = a.tick
         return publish("DIRAC_LEADER", a)
 
-    def _balance(self, now: float) -> list[Output]:
-        fresh = {z: s for z, (s, t) in self.summaries.items() if now - t <= 2 * self.cfg.confidence_ms}
-        spare = {z: s.idle - s.open_jobs for z, s in fresh.items() if s.idle > s.open_jobs}
-        need = sorted(((s.open_jobs - s.idle - s.migrating, z) for z, s in fresh.items()), reverse=True)
+    def _epoch(self, s: m.zone_summary_t, now: float) -> list[Output]:
+        """Balance on an epoch once every led zone's summary of it is in: the
+        mandates are then a function of those rounds alone (DESIGN §2)."""
+        if s.epoch <= self.balanced or not self.balance:
+            return []
+        got = self.epochs.setdefault(s.epoch, {})
+        got[s.zone] = s
+        led = [z for z, (ldr, _) in self.leaders.items() if ldr != VACANT]
+        if any(z not in got for z in led) or now < self.grace_until or not self.confident(now):
+            return []
+        self.balanced = s.epoch
+        for e in [e for e in self.epochs if e <= s.epoch]:
+            del self.epochs[e]
+        return self._balance([got[z] for z in sorted(led)], s.epoch)
+
+    def _balance(self, summaries: list[m.zone_summary_t], epoch: int) -> list[Output]:
+        spare = {s.zone: s.idle - s.open_jobs for s in summaries if s.idle > s.open_jobs}
+        need = sorted(((s.open_jobs - s.idle - s.migrating, s.zone) for s in summaries), reverse=True)
         out: list[Output] = []
         for gap, z in need:
             if gap <= 0:
@@ -284,8 +301,9 @@ class SuperLeader:
             count = min(gap, spare[src])
             spare[src] -= count
             mm = m.migration_mandate_t()
-            mm.super_term, mm.super_leader_id, mm.mandate_id = self.term, self.me, self._next_id()
-            mm.from_zone, mm.to_zone, mm.count = src, nxt, count
+            # the id too is the epoch's: a super-leader elected since gives the same
+            mm.super_term, mm.super_leader_id, mm.mandate_id = self.term, self.me, epoch * MANDATES_PER_EPOCH + len(out)
+            mm.from_zone, mm.to_zone, mm.count, mm.tick = src, nxt, count, epoch + self.cfg.mandate_lead
             self.stats["mandates"] += 1
             out.append(publish(zone_channel(src, "MANDATE"), mm))
         return out

@@ -26,8 +26,6 @@ ZONE_TOPICS: dict[str, type] = {
     "STATE_ACK": m.state_ack_t,
     "TICK_ACK": m.tick_ack_t,
     "ROUND_DONE": m.round_done_t,
-    "JOB_BID": m.job_bid_t,
-    "JOB_REPORT": m.job_done_t,  # a robot reports a job done to the job's zone
     "JOIN": m.join_request_t,
     "RESYNC": m.resync_response_t,
     "HEARTBEAT": m.heartbeat_t,  # members' busy heartbeats

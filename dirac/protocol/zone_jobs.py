@@ -1,5 +1,5 @@
 """A zone leader's job traffic: what it hears between decisions (jobs,
-bids, done reports, migration mandates), the round's job step on the zone's
+migration mandates; bids and done reports come in the members' states), the round's job step on the zone's
 agreed state, and what it says once the round commits (acks, completions).
 
 A job is acked only once the snapshot that holds it has committed, and a
@@ -48,16 +48,19 @@ class ZoneJobs:
         # those would be done twice (10,000-seed sweep seed 746)
         self.verified: set[int] = set()
         self.rounds = 0
+        self.late_mandates = 0
 
     # ----------------------------------------------------------- heard
     def new_round(self) -> None:
         self.bids, self.reports = {}, {}
 
-    def on_bid(self, b: m.job_bid_t) -> None:
-        self.bids.setdefault(b.robot_id, {})[b.job_id] = b.cost
-
-    def on_report(self, d: m.job_done_t) -> None:
-        self.reports.setdefault(d.job_id, d.robot_id)
+    def heard(self, states: Mapping[int, m.agent_state_t]) -> None:
+        """The round's bids and done reports: what its states carry."""
+        self.bids = {r: dict(zip(s.bid_jobs, s.bid_costs)) for r, s in states.items() if s.n_bids}
+        self.reports = {}
+        for r in sorted(states):
+            if states[r].reached_job >= 0:
+                self.reports.setdefault(states[r].reached_job, r)
 
     def on_mandate(self, md: m.migration_mandate_t) -> None:
         if md.mandate_id not in self.mandates_done:
@@ -106,7 +109,8 @@ class ZoneJobs:
         if self.rounds % VERIFY_ROUNDS == 0:
             self._drop_unverified(z)
         idle = z.idle(listed, self._home)
-        for mandate in sorted(self.mandates.values(), key=lambda x: x.mandate_id):
+        due = sorted((md for md in self.mandates.values() if md.tick <= tick), key=lambda x: x.mandate_id)
+        for mandate in due:
             moves = migration_targets(self.grid, self.layout, mandate.to_zone,
                                       {r: listed[r].cell for r in idle}, mandate.count)
             for i, (robot, cell) in enumerate(moves):
@@ -114,7 +118,9 @@ class ZoneJobs:
                 z.assigned[mid] = assignment(self.zone, self.term, tick, mid, robot, cell, 0, 0)
                 idle.discard(robot)
             self.mandates_done.add(mandate.mandate_id)
-        self.mandates = {}
+            del self.mandates[mandate.mandate_id]
+            if mandate.tick < tick:  # came after its round: its effect depends on timing
+                self.late_mandates += 1
         out: list[Output] = []
         open_jobs = [j for j in z.pool.values() if j.job_id not in z.assigned and j.job_id in self.verified]
         for job_id, robot, cost in assign(open_jobs, idle, self.bids):
