@@ -74,18 +74,19 @@ def test_waits_for_every_zone_it_belongs_to_then_acts_without_a_late_one():
     (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
     out = a.on_snapshot(snapshot_of([st], 0), 2.0)
     assert not any(isinstance(o, Move) for o in out)  # zone 1's tick may still come
-    assert any(isinstance(o, Move) for o in a.on_timer(CFG.tick_wait_ms))
-    late = a.on_tick(tick(0, zone=1, leader=8), CFG.tick_wait_ms + 1)
+    # zone 1 never heard from: quiet, waited for only tick_wait_quiet_ms
+    assert not any(isinstance(o, Move) for o in a.on_timer(CFG.tick_wait_quiet_ms - 1))
+    assert any(isinstance(o, Move) for o in a.on_timer(CFG.tick_wait_quiet_ms))
+    late = a.on_tick(tick(0, zone=1, leader=8), CFG.tick_wait_quiet_ms + 1)
     assert not any(isinstance(o, Move) for o in late)
 
 
-@pytest.mark.parametrize("home_tick_comes", [True, False])
-def test_waits_a_round_longer_for_its_home_zone_while_that_zone_is_alive(home_tick_comes):
-    """Zone 1's tick comes first; the home zone (0, owner of its cell) was
-    heard lately: it waits tick_wait_ms + round_ms for it, so that it is
-    planned where it stands (sweep seed 3020: stuck a cell from its job)."""
-    a = agent(cell=GRID.cell(2, 3))  # zones 0 and 1; zone 0 owns column 3
-    assert a.layout.owner(a.cell) == 0
+@pytest.mark.parametrize("tick_comes", [True, False])
+def test_waits_for_a_zone_heard_lately_until_it_has_gone_quiet(tick_comes):
+    """Zone 1's tick comes first; zone 0 was heard lately (its leader is
+    alive): its tick is waited for, however late (so timing changes no
+    decision), until zone 0 has been quiet for leader_timeout_ms / 2."""
+    a = agent(cell=GRID.cell(2, 3))  # zones 0 and 1
     a.on_tick(tick(0, zone=0), 0.0)  # round 0: it answers both zones
     a.on_tick(tick(0, zone=1, leader=8), 0.0)
     out = a.on_snapshot(snapshot_of([a._state(0, 0, T)], 0), 1.0)
@@ -95,13 +96,15 @@ def test_waits_a_round_longer_for_its_home_zone_while_that_zone_is_alive(home_ti
     t0 = 100.0  # round 1: zone 1 first
     (st,) = pub(a.on_tick(tick(1, zone=1, leader=8), t0), "DB_UPDATE")
     a.on_snapshot(snapshot_of([st], 1, zone=1, leader=8), t0 + 2)
-    assert not any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms))
-    if home_tick_comes:  # answered, and planned there too
-        out = a.on_tick(tick(1, zone=0), t0 + CFG.tick_wait_ms + 20)
+    quiet_at = a.heard[0] + CFG.leader_timeout_ms / 2  # zone 0 last heard in round 0
+    assert not any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_quiet_ms))
+    if tick_comes:  # answered, and planned there too
+        out = a.on_tick(tick(1, zone=0), quiet_at - 1)
         assert pub(out, "DB_UPDATE") and not any(isinstance(o, Move) for o in out)
     else:  # it waits no longer than that
-        assert not any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms + CFG.round_ms - 1))
-        assert any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms + CFG.round_ms))
+        assert a.next_deadline() <= quiet_at
+        assert not any(isinstance(o, Move) for o in a.on_timer(quiet_at - 1))
+        assert any(isinstance(o, Move) for o in a.on_timer(quiet_at))
 
 
 def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
@@ -109,7 +112,7 @@ def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
     t0 = CFG.leader_timeout_ms + 1  # zone 0 never heard
     (st,) = pub(a.on_tick(tick(0, zone=1, leader=8), t0), "DB_UPDATE")
     a.on_snapshot(snapshot_of([st], 0, zone=1, leader=8), t0 + 2)
-    assert any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_ms))
+    assert any(isinstance(o, Move) for o in a.on_timer(t0 + CFG.tick_wait_quiet_ms))
 
 
 def test_rounds_it_missed_count_as_waits():

@@ -242,7 +242,7 @@ class Agent(Work):
     def _maybe_act(self, now: float) -> list[Output]:
         if self.moving is not None or not self.sent or any(z not in self.snaps for z in self.sent):
             return []
-        waited = self.first_tick_at is not None and now >= self.first_tick_at + self._tick_wait()
+        waited = self.first_tick_at is not None and now >= self._act_at()
         if not waited and any(z not in self.sent for z in self.memberships()):
             return []
         return self._act()
@@ -299,21 +299,21 @@ class Agent(Work):
         if self.joining and self.next_join < t:
             t = self.next_join
         if self.first_tick_at is not None and self.moving is None and self.sent <= self.snaps.keys():
-            t = min(t, self.first_tick_at + self._tick_wait())
+            t = min(t, self._act_at())
         return t
 
-    def _tick_wait(self) -> float:
-        """How long a round waits for every zone's tick: a round longer for
-        its home zone (the owner of its cell) while that zone is alive. Paced
-        a round behind another of its zones (rounds where nobody moved open
-        round_ms apart), its tick would always come too late, and the robot,
-        static there, would never be planned where it stands (sweep seed
-        3020: stuck for ever a cell from its job)."""
-        home = self.layout.owner(self.cell)
-        if home in self.sent or self.first_tick_at is None or \
-                self.first_tick_at - self.heard.get(home, -1e18) >= self.cfg.leader_timeout_ms:
-            return self.cfg.tick_wait_ms
-        return self.cfg.tick_wait_ms + self.cfg.round_ms
+    def _act_at(self) -> float:
+        """When the round stops waiting for the ticks of its other zones. A
+        zone heard lately has a live leader whose tick will come: it is
+        waited for (up to tick_wait_ms), so how late it comes changes no
+        decision; one gone quiet (its leader dead or cut off) only
+        tick_wait_quiet_ms, so a robot does not stall with its zone."""
+        t0, quiet = self.first_tick_at, self.cfg.leader_timeout_ms / 2
+        wait = self.cfg.tick_wait_quiet_ms
+        for z in self.memberships():
+            if z not in self.sent:
+                wait = max(wait, min(self.cfg.tick_wait_ms, self.heard.get(z, -1e18) + quiet - t0))
+        return t0 + wait
 
     def on_timer(self, now: float) -> list[Output]:
         out = self._maybe_act(now)

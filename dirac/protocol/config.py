@@ -21,7 +21,8 @@ class ProtocolConfig:
     # it would race the fleet's clock ahead
     round_ms: float = 100.0
     join_wait_ms: float = 10.0  # leader: a round stays open this long for joiners
-    tick_wait_ms: float = 700.0  # agent: wait this long for every zone's tick
+    tick_wait_ms: float = 700.0  # agent: wait this long for the tick of every zone heard lately
+    tick_wait_quiet_ms: float = 60.0  # ... and this long for a zone gone quiet
     leader_timeout_ms: float = 800.0  # member: no tick this long -> leaderless
     report_ms: float = 300.0  # leaderless member: election report period
     # super-leader
