@@ -1,7 +1,7 @@
 """A zone leader's summary to the super-leader (dirac/protocol/summary.py)."""
 import dirac_msgs as m
 
-from dirac.protocol.summary import zone_summary
+from dirac.protocol.summary import epoch_counts, zone_summary
 from test_leader import CFG, GRID, run_round, started_leader, state
 
 
@@ -10,7 +10,11 @@ def test_counts_home_robots_and_vouches_only_for_those_heard_lately():
     run_round(ldr, 310.0, [state(1, 9, 0), state(2, 10, 0, status=m.agent_state_t.ON_JOB)])
     now = ldr.opened_at
     s = zone_summary(ldr, now, undecided=False)
-    assert (s.zone, s.population, list(s.home_robots), s.idle) == (0, 2, [1, 2], 1)
+    assert (s.zone, s.population, list(s.home_robots)) == (0, 2, [1, 2])
+    assert (s.epoch, s.idle) == (-1, 0)  # balancing counts: the latest epoch's, none yet
+    ldr.epoch_counts = epoch_counts(ldr)  # as at an epoch's commit
+    s = zone_summary(ldr, now, undecided=False)
+    assert (s.epoch, s.idle, list(s.idle_robots)) == (ldr.tick, 1, [1])
     later = zone_summary(ldr, now + CFG.confidence_ms + 100, undecided=False)
     assert list(later.home_robots) == [] and later.population == 2  # silent: not vouched for
 

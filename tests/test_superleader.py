@@ -7,7 +7,7 @@ import pytest
 
 from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Publish
-from dirac.protocol.superleader import MANDATES_PER_EPOCH, STALE_TICKS as STALE, VACANT, SuperLeader
+from dirac.protocol.superleader import STALE_TICKS as STALE, VACANT, SuperLeader
 from dirac.protocol.voter import Voter
 from dirac.protocol.wire import decode
 from dirac.world.zones import ZoneLayout
@@ -198,21 +198,6 @@ def test_the_first_super_leader_names_leaders_on_the_neighbours_clock():
     assert sl._assignment(4, 7, 99).tick == 24
 
 
-def test_hysteresis_before_handing_leadership_over():
-    sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
-    sl.leaders[4] = (7, T1 | 99)
-    t = sl.grace_until + 1
-    for i in range(CFG.hysteresis - 1):
-        sl.on_summary(summary(4, 7, T1 | 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
-    assert [a for a in msgs(sl._elect(t), "DIRAC_LEADER") if a.zone == 4] == []  # not yet
-    sl.on_summary(summary(4, 7, T1 | 99, t, pop=6, cand=3, cand_d=1, lead_d=40), t)
-    t2 = t + CFG.lease_ms + 1  # the old leader's lease must run out first
-    sl.on_summary(summary(4, 7, T1 | 99, t2, pop=6, cand=3, cand_d=1, lead_d=40), t2)
-    sl.next_beat = t2
-    named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != T1 | 99}
-    assert named[4].leader_id == 3
-
-
 def test_silent_leader_of_an_empty_zone_leaves_it_vacant():
     sl = SuperLeader(0, 1, 2, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
@@ -222,27 +207,6 @@ def test_silent_leader_of_an_empty_zone_leaves_it_vacant():
     sl.elected_at = t2  # still confident
     named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != 77}
     assert named[8].leader_id == VACANT
-
-
-def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
-    """On an epoch's summaries, once every led zone's is in; carried out
-    mandate_lead rounds later, with an id of the epoch's."""
-    sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
-    t = sl.grace_until + 1
-    zones = {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}
-    for z, (leader, _, _) in zones.items():
-        sl.leaders[z] = (leader, T1 | (10 + z))
-    out = []
-    for i, (z, (leader, idle, jobs)) in enumerate(zones.items()):
-        assert msgs(out, "MANDATE") == []  # not before every led zone's summary of the epoch
-        out = sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs, epoch=30), t)
-    (mm,) = msgs(out, "MANDATE")
-    # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:
-    # the first hop of 6 -> 2 is 3 or 7 (side neighbours), never a diagonal jump
-    assert mm.from_zone == 6 and mm.to_zone in (3, 7) and mm.count == 4
-    assert mm.tick == 30 + CFG.mandate_lead and mm.mandate_id == 30 * MANDATES_PER_EPOCH
-    again = sl.on_summary(summary(6, 4, T1 | 16, t, pop=5, idle=4, epoch=30), t)
-    assert msgs(again, "MANDATE") == []  # an epoch is balanced once
 
 
 def test_a_super_leader_without_its_majority_abdicates_before_an_election_can_end():

@@ -57,6 +57,7 @@ class Agent(Work):
         self.robot, self.cell = robot, cell
         self.grid, self.layout, self.cfg = grid, layout, config
         self.planner, self.cost, self.leaders = planner, cost, leaders
+        self.outgoing: Mapping[int, tuple[int, int, int]] = {}  # zone -> renamed leader, term, hand-over round
         self.incarnation = incarnation
         self.goal, self.job_id, self.job_priority, self.status = NO_GOAL, -1, 0, S.IDLE
         self.waiting = self.stuck = 0
@@ -126,14 +127,19 @@ class Agent(Work):
         return out
 
     # ----------------------------------------------------------- inputs
-    def _from_leader(self, zone: int, leader: int, term: int) -> bool:
-        if self.leaders.get(zone) != (leader, term):
-            self.stats["stale"] += 1
-            return False
-        return True
+    def _from_leader(self, zone: int, leader: int, term: int, tick: int | None = None) -> bool:
+        """From the zone's leader; or, for a round before its hand-over, from
+        the renamed one that leads it (node.outgoing, handover.py)."""
+        if self.leaders.get(zone) == (leader, term):
+            return True
+        o = self.outgoing.get(zone)
+        if o is not None and (leader, term) == o[:2] and tick is not None and tick < o[2]:
+            return True
+        self.stats["stale"] += 1
+        return False
 
     def on_tick(self, t: m.tick_t, now: float) -> list[Output]:
-        if t.zone not in self.memberships() or not self._from_leader(t.zone, t.leader_id, t.term):
+        if t.zone not in self.memberships() or not self._from_leader(t.zone, t.leader_id, t.term, t.tick):
             return []
         self.heard[t.zone] = now
         self.seen.saw(t.zone, t.tick, now)
@@ -148,7 +154,7 @@ class Agent(Work):
             if mine is not None and mine.tick >= t.tick:
                 r = m.resync_response_t()
                 r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, mine.tick
-                r.accepted, r.snapshot = True, mine
+                r.accepted, r.snapshot, r.handover = True, mine, 0
                 out.append(publish(zone_channel(t.zone, "RESYNC"), r))
             return out
         if t.tick > self.k:  # rounds we were not part of: we waited through them
@@ -207,7 +213,7 @@ class Agent(Work):
 
     def on_snapshot(self, snap: m.zone_snapshot_t, now: float) -> list[Output]:
         z = snap.zone
-        if not self._from_leader(z, snap.leader_id, snap.term) or not intact(snap):
+        if not self._from_leader(z, snap.leader_id, snap.term, snap.tick) or not intact(snap):
             return []
         self.heard[z] = now
         self.seen.saw(z, snap.tick, now)
@@ -226,7 +232,7 @@ class Agent(Work):
     def on_resync(self, r: m.resync_response_t, now: float) -> list[Output]:
         if r.robot_id != self.robot or not r.accepted or not intact(r.snapshot):
             return []
-        if not self._from_leader(r.zone, r.leader_id, r.term):
+        if not self._from_leader(r.zone, r.leader_id, r.term, r.tick):
             return []
         self.joining.discard(r.zone)
         snap = r.snapshot
@@ -276,6 +282,8 @@ class Agent(Work):
             self.leaving[z] = 0
         for z in self.memberships():
             self.leaving.pop(z, None)
+            if z not in before and z in self.leaders:  # a zone entered: its leader is alive till it goes quiet
+                self.heard[z] = max(self.heard.get(z, -1e18), now)
         self._bookkeep(moved, ev, route)
         snaps = self.snaps
         self._take_assignments(list(snaps.values()))

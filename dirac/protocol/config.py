@@ -36,7 +36,11 @@ class ProtocolConfig:
     # (an epoch), carried out mandate_lead rounds later (time to reach the leaders)
     balance_ticks: int = 15
     mandate_lead: int = 5
-    hysteresis: int = 20  # summaries a better leader candidate must lead
+    hysteresis: int = 2  # epochs in a row a better leader candidate must lead
+    # a renamed live leader hands over this many rounds after the epoch that
+    # decided it: more than a lease's worth of paced rounds, so that the old
+    # leader cannot reach that round under a lease granted before the renaming
+    handover_lead: int = 8
     handover_ms: float = 3000.0  # a deposed leader offers its last snapshot to the next this long
     # jobs
     bids_per_zone: int = 4  # an idle member bids for this many jobs per zone
@@ -49,6 +53,8 @@ class ProtocolConfig:
         for f in fields(self):
             if getattr(self, f.name) <= 0:
                 raise ValueError(f"{f.name} must be > 0, got {getattr(self, f.name)}")
+        if self.handover_lead * self.round_ms <= self.lease_ms + self.round_ms or self.handover_lead <= self.mandate_lead:
+            raise ValueError("handover_lead x round_ms must exceed lease_ms + round_ms, and handover_lead mandate_lead")
         if self.lease_ms >= self.election_ms:
             # a new super-leader must not act before old leases ran out
             raise ValueError("lease_ms must be < election_ms")

@@ -46,12 +46,15 @@ class ZoneLeader(Membership):
         config: ProtocolConfig, leaders: Mapping[int, tuple[int, int]],
         latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
         my_cell: Callable[[], Cell], lease_until: float = 0.0, vacant: AbstractSet[int] = frozenset(),
-        previous: int | None = None, floorless: bool = False, floor: int = -1,
+        previous: int | None = None, floorless: bool = False, floor: int = -1, takeover: bool = False,
     ) -> None:
         """``previous``: the zone's last leader; recovery waits for its
         hand-over (its last snapshot) as for a member's, up to the timeout.
         ``floor``: the round the super-leader named us to start past, unless
-        the previous leader hands over (then its last snapshot says)."""
+        the previous leader hands over (then its last snapshot says).
+        ``takeover``: a renaming's hand-over (handover.py): the previous
+        leader is finishing the round before ours, and members may still be
+        executing it."""
         self.zone, self.me, self.term = zone, me, term
         self.grid, self.layout, self.cfg = grid, layout, config
         self.leaders = leaders  # zone -> (leader, term), the node's view
@@ -83,6 +86,8 @@ class ZoneLeader(Membership):
         # the previous leader handed over its last snapshot: the zone's rounds are
         # known exactly, and the round its floor leaves for it need not be skipped
         self.handed = False
+        self.takeover = takeover
+        self.retire_at: int | None = None  # renamed live: opens no round from this one on (a hand-over)
         self.floor = floor
         self.raised = -1  # the floor of a re-announcement during recovery (raise_floor)
         self._begin_recovery(now, latest)
@@ -106,12 +111,16 @@ class ZoneLeader(Membership):
         self.phase = RECOVER
         self.best = latest
         base = max(self.tick, latest.tick if latest else -1)
-        self.tick = base + 1
+        # a take-over asks at the round being finished: a tick past it would
+        # make its members that have not executed it yet skip it
+        self.tick = base if self.takeover else base + 1
         self.expected = set(latest_members(latest))
         self.states: dict[int, m.agent_state_t] = {}
         self.deadline = now + 2 * self.cfg.state_timeout_ms
         if self.floorless:  # until the super-leader's next re-announcement gives a floor (raise_floor)
             self.deadline = now + FLOOR_WAIT_BEATS * self.cfg.heartbeat_ms
+        if self.takeover:  # the previous leader finishes its round first (up to its execute timeout)
+            self.deadline = now + self.cfg.exec_timeout_ms + 2 * self.cfg.state_timeout_ms
         self.resend_at = now  # the tick goes out at the first on_timer
 
     def _recovered_early(self, now: float) -> None:
@@ -121,8 +130,15 @@ class ZoneLeader(Membership):
             return
         # the previous leader's hand-over, not its state: only the hand-over
         # lets the next round follow its last one whatever the timing
-        if self.expected <= set(self.states) and self.previous is None:
+        if self.expected <= set(self.states) and self.previous is None and self._settled():
             self.deadline = now
+
+    def _settled(self) -> bool:
+        """Every member of the round handed over has executed it (a take-over)."""
+        if not self.takeover or self.best is None:
+            return True
+        listed = {st.robot_id for st in self.best.states}
+        return all(s.committed_tick >= self.best.tick for r, s in self.states.items() if r in listed)
 
     def _end_recovery(self, now: float) -> list[Output]:
         best = self.best
@@ -251,7 +267,7 @@ class ZoneLeader(Membership):
         """Opening needs no lease (only deciding does): members keep talking to
         their leader, and its summaries keep vouching for them, while it
         waits for one."""
-        if self.phase != WAIT or self.stopped:
+        if self.phase != WAIT or self.stopped or self.retired:
             return []
         # rounds open round_ms apart (moves take a step anyway): a bound on
         # the rounds a leader cut off can have run (see rounds_seen.py)
@@ -310,8 +326,8 @@ class ZoneLeader(Membership):
             if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone:
                 if snap_mod.newer(msg.snapshot, self.best):
                     self.best = msg.snapshot
-                if msg.robot_id == self.previous:
-                    self.previous, self.handed = None, True  # handed over
+                if msg.robot_id == self.previous and msg.handover:
+                    self.previous, self.handed = None, True  # handed over (it has stopped)
                     self._recovered_early(now)
         elif topic == "JOIN":
             return self._on_join(msg)
@@ -321,6 +337,8 @@ class ZoneLeader(Membership):
 
     def on_lease(self, lease: m.lease_t, now: float) -> list[Output]:
         if lease.zone == self.zone and lease.leader_id == self.me and lease.leader_term == self.term:
+            if lease.until_tick > 0:  # renamed: it hands over at that round (even if the renaming was lost)
+                self.retire(lease.until_tick)
             self.lease_until = max(self.lease_until, lease.stamp + self.cfg.lease_ms)
             self.unleased = False
             if self.phase == COLLECT and self._ready(now):
@@ -345,6 +363,15 @@ class ZoneLeader(Membership):
             return []
         self.tick, self.phase = floor, WAIT
         return [publish(self._ch("ROUND_DONE"), self._round_done())] + self._try_open(now)
+
+    def retire(self, at: int) -> None:
+        """Renamed while alive: lead the rounds before ``at``, then hand over."""
+        self.retire_at = at if self.retire_at is None else min(self.retire_at, at)
+
+    @property
+    def retired(self) -> bool:
+        """Done with the rounds before its hand-over (the node then lets it go)."""
+        return self.retire_at is not None and (self.stopped or self.phase == WAIT and self.tick + 1 >= self.retire_at)
 
     def stop(self) -> None:
         """Deposed (a newer term for the zone): never act again."""

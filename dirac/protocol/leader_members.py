@@ -88,7 +88,7 @@ class Membership:
             return []
         r = m.resync_response_t()
         r.robot_id, r.zone, r.leader_id, r.term, r.tick = j.robot_id, self.zone, self.me, self.term, self.snapshot.tick
-        r.accepted, r.snapshot = True, self.snapshot
+        r.accepted, r.snapshot, r.handover = True, self.snapshot, 0
         return [publish(zone_channel(self.zone, "RESYNC"), r)]
 
     def _seat_joiners(self: ZoneLeader) -> None:

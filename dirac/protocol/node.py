@@ -21,6 +21,7 @@ import dirac_msgs as m
 from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from .agent import Agent
+from .handover import Handover
 from .config import ProtocolConfig
 from .io import Output, Persist, Subscribe, Unsubscribe, publish
 from .jobs import CostFn
@@ -37,7 +38,7 @@ SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_JOBS")
 MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")
 
 
-class Node:
+class Node(Handover):
     def __init__(
         self, robot: int, cell: Cell, grid: Grid, layout: ZoneLayout, config: ProtocolConfig,
         planner: ZonePlanner, cost: CostFn, roster: int, *, incarnation: int = 0, now: float = 0.0,
@@ -63,6 +64,9 @@ class Node:
             if newer(snap, self.agent.latest.get(snap.zone)):
                 self.agent.latest[snap.zone] = snap
         self.leading: dict[int, ZoneLeader] = {}
+        self.outgoing: dict[int, tuple[int, int, int]] = {}  # zone -> (renamed leader, its term, hand-over round)
+        self.pending: dict[int, m.leader_assignment_t] = {}  # zone -> our naming, to take over at its round
+        self.agent.outgoing = self.outgoing  # (the agent follows an outgoing leader for the rounds before it)
         self.voter = Voter(robot, roster, config, now, stable.get("vote"))
         self.stable = self.voter.stable()  # as last written to stable storage
         self.super: SuperLeader | None = None
@@ -112,7 +116,7 @@ class Node:
             out = self._global(topic, msg, now)
         else:
             out = self._zone(zone, topic, msg, now)
-        return self._after(out)
+        return self._after(out, now)
 
     def _zone(self, zone: int, topic: str, msg, now: float) -> list[Output]:
         a = self.agent
@@ -134,24 +138,6 @@ class Node:
         if ldr is not None:
             out += ldr.handle(topic, msg, now)
         return out
-
-    def _hand_over(self, t: m.tick_t, now: float) -> list[Output]:
-        """Answer a newer leader's recovery tick with the zone's last
-        snapshot this robot decided as its leader."""
-        entry = self.handover.get(t.zone)
-        if entry is None:
-            return []
-        snap, until = entry
-        if now > until:
-            del self.handover[t.zone]
-            return []
-        if t.leader_id == self.robot or t.term <= snap.term:
-            return []
-        self.handover[t.zone] = (snap, min(until, now + 2 * self.cfg.state_timeout_ms))  # its recovery's span
-        r = m.resync_response_t()
-        r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, snap.tick
-        r.accepted, r.snapshot = True, snap
-        return [publish(zone_channel(t.zone, "RESYNC"), r)]
 
     def _global(self, topic: str, msg, now: float) -> list[Output]:
         if topic == "DIRAC_LEADER":
@@ -226,6 +212,10 @@ class Node:
             return []
         self.super_term_seen = max(self.super_term_seen, a.super_term)
         self.terms[a.zone], self.named_by[a.zone] = a.leader_term, a.super_term
+        self.pending.pop(a.zone, None)
+        if self._defer(a):
+            return []
+        self.outgoing.pop(a.zone, None)
         old = self.leading.pop(a.zone, None)
         if old is not None:
             old.stop()
@@ -240,19 +230,23 @@ class Node:
         self.vacant.discard(a.zone)
         self.leaders[a.zone] = (a.leader_id, a.leader_term)
         if a.leader_id == self.robot:
-            start = self.agent.latest.get(a.zone)
-            own = self.handover.get(a.zone)  # its own last snapshot, when it led the zone before
-            if own is not None and newer(own[0], start):
-                start = own[0]
-            floor = self._floor(a, now)
-            self.leading[a.zone] = ZoneLeader(
-                a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
-                start, self.agent.committed, now, lambda: self.agent.cell,
-                vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
-                floorless=floor < 0 and a.super_term > FIRST_TERM, floor=floor,
-            )
-            self.handover.pop(a.zone, None)
+            self._lead(a, now)
         return []
+
+    def _lead(self, a: m.leader_assignment_t, now: float, takeover: bool = False) -> None:
+        """Become the zone's leader, as ``a`` names us (``takeover``: at a renaming's round)."""
+        start = self.agent.latest.get(a.zone)
+        own = self.handover.get(a.zone)  # its own last snapshot, when it led the zone before
+        if own is not None and newer(own[0], start):
+            start = own[0]
+        floor = self._floor(a, now)
+        self.leading[a.zone] = ZoneLeader(
+            a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
+            start, self.agent.committed, now, lambda: self.agent.cell,
+            vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
+            floorless=floor < 0 and a.super_term > FIRST_TERM, floor=floor, takeover=takeover,
+        )
+        self.handover.pop(a.zone, None)
 
     def _floor(self, a: m.leader_assignment_t, now: float) -> int:
         """Where a new leader starts. After a failover, a super-leader that has
@@ -272,7 +266,7 @@ class Node:
             self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance)
 
     def on_move_done(self, tick: int, cell: Cell, ok: bool, now: float) -> list[Output]:
-        return self._after(self.agent.on_move_done(tick, cell, ok, now))
+        return self._after(self.agent.on_move_done(tick, cell, ok, now), now)
 
     # ----------------------------------------------------------- timers
     def next_deadline(self) -> float:
@@ -305,11 +299,12 @@ class Node:
                 if self.super.abdicated:
                     self.voter.abdicate(now)
                     self.super = None
-        return self._after(out)
+        return self._after(out, now)
 
-    def _after(self, out: list[Output]) -> list[Output]:
+    def _after(self, out: list[Output], now: float) -> list[Output]:
         """The vote reaches stable storage before any message goes out;
         subscriptions follow memberships and roles."""
+        out = out + self._handovers(now) if self.leading or self.pending or self.outgoing else out
         if not self.voter.stable_is(self.stable):
             self.stable = vote = self.voter.stable()
             out = [Persist("vote", vote), *out]

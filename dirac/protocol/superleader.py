@@ -33,6 +33,7 @@ import dirac_msgs as m
 
 from ..world.zones import ZoneLayout
 from .config import ProtocolConfig
+from .epochs import Epochs
 from .heard import Heard
 from .io import Output, publish
 from .wire import zone_channel
@@ -40,11 +41,10 @@ from .wire import zone_channel
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
 TERM_SHIFT = 24  # a zone leader's term is super_term << TERM_SHIFT | n
-MANDATES_PER_EPOCH = 1 << 10  # mandate ids: epoch x this + n
 STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
 
-class SuperLeader:
+class SuperLeader(Epochs):
     """The super-leader's decisions for one term."""
 
     def __init__(self, me: int, term: int, roster: int, layout: ZoneLayout, config: ProtocolConfig,
@@ -73,6 +73,10 @@ class SuperLeader:
         self.next_beat = now
         self.epochs: dict[int, dict[int, m.zone_summary_t]] = {}  # epoch -> zone -> its epoch summary
         self.balanced = -1  # the latest epoch balanced on
+        self.zone_epoch: dict[int, int] = {}  # zone -> the latest epoch its leader summarised
+        # zone -> (renamed live leader, its term, the round it hands over at)
+        self.outgoing: dict[int, tuple[int, int, int]] = {}
+        self.outgoing_heard: dict[int, tuple[m.zone_summary_t, float]] = {}  # zone -> its outgoing leader's last summary
         self.beats = 0
         self.stats = {"leader_changes": 0, "mandates": 0}
 
@@ -89,27 +93,41 @@ class SuperLeader:
             return True
         live = {z: s for z, (s, t) in self.summaries.items()
                 if now - t <= w and self.leaders.get(s.zone) == (s.leader_id, s.term)}
+        for z, (s, t) in self.outgoing_heard.items():  # a renamed leader vouches for its zone till its hand-over
+            o = self.outgoing.get(z)
+            if z not in live and o is not None and o[:2] == (s.leader_id, s.term) and now - t <= w:
+                live[z] = s
         return 2 * self.heard.size(now, w, live) > self.roster  # (reporters: kept in self.heard too)
 
     # ----------------------------------------------------------- inputs
     def on_summary(self, s: m.zone_summary_t, now: float) -> list[Output]:
+        o = self.outgoing.get(s.zone)
+        if o is not None and (s.leader_id, s.term) == o[:2]:
+            return self._outgoing_summary(s, o[2], now)
         cur = self.leaders.get(s.zone)
         if cur is None or s.term > cur[1]:  # learnt after a failover
             self.leaders[s.zone] = cur = (s.leader_id, s.term)
         if cur != (s.leader_id, s.term):
             return []
         self.summaries[s.zone] = (s, now)
+        if o is not None and s.tick >= o[2]:
+            del self.outgoing[s.zone]  # handed over
         return self._epoch(s, now) + self._renew(s, now)
+
+    def _outgoing_summary(self, s: m.zone_summary_t, until: int, now: float) -> list[Output]:
+        """A renamed leader runs its zone up to the hand-over: its lease goes
+        on (until that round) and its summaries count as the zone's."""
+        self.outgoing_heard[s.zone] = (s, now)
+        out = self._epoch(s, now)
+        if s.tick < until and now >= self.grace_until and self.confident(now):
+            out.append(self._lease(s, until))
+        return out
 
     def _renew(self, s: m.zone_summary_t, now: float) -> list[Output]:
         """A summary from the zone's leader: its lease renewed, or it renamed."""
         if s.tick >= self.last_tick.get(s.zone, -1):
             self.last_tick[s.zone], self.tick_from[s.zone] = s.tick, s.term
-        if s.candidate_id >= 0 and s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4:
-            self.better[s.zone] = self.better.get(s.zone, 0) + 1
-        else:
-            self.better[s.zone] = 0
-        if now < self.grace_until or not self.confident(now) or self.better[s.zone] >= self.cfg.hysteresis:
+        if now < self.grace_until or not self.confident(now):
             return []
         if s.term >> TERM_SHIFT < self.term:
             # learnt after a failover: named by an earlier super-leader, which
@@ -130,11 +148,14 @@ class SuperLeader:
             # (it knows its own rounds: one more for the other leader's)
             self.past[s.zone] = 1
             return [self._name(s.zone, s.leader_id, now)]
+        self.leased[s.zone] = now
+        return [self._lease(s, -1)]
+
+    def _lease(self, s: m.zone_summary_t, until: int) -> Output:
         lease = m.lease_t()
         lease.super_term, lease.super_leader_id, lease.zone = self.term, self.me, s.zone
-        lease.leader_id, lease.leader_term, lease.stamp = s.leader_id, s.term, s.stamp
-        self.leased[s.zone] = now
-        return [publish("DIRAC_LEASE", lease)]
+        lease.leader_id, lease.leader_term, lease.stamp, lease.until_tick = s.leader_id, s.term, s.stamp, until
+        return publish("DIRAC_LEASE", lease)
 
     def on_job(self, job: m.job_t, now: float) -> None:
         """A job for a zone with no leader: that zone needs one (an
@@ -198,6 +219,10 @@ class SuperLeader:
         if own is not None and self.tick_from.get(zone) != term:
             own += self.past.get(zone, 1)  # its old leader's: it may have run more (the leader itself knows)
         a.tick = max([-1 if own is None else own, *nbrs])
+        o = self.outgoing.get(zone)
+        a.handover_tick = -1
+        if o is not None and (leader, term) != o[:2]:  # a renaming: at its round, past the old leader's
+            a.handover_tick, a.tick = o[2], o[2] - 1
         return a
 
     def _elect(self, now: float) -> list[Output]:
@@ -206,10 +231,11 @@ class SuperLeader:
         for z in range(len(self.layout)):
             cur = self.leaders.get(z)
             summary = self.summaries.get(z)
-            last = max(summary[1] if summary else -1e18, self.named.get(z, -1e18))
+            last = max(summary[1] if summary else -1e18, self.named.get(z, -1e18),
+                       self.outgoing_heard[z][1] if z in self.outgoing and z in self.outgoing_heard else -1e18)
             silent = cur is None or cur[0] == VACANT or now - last > self.cfg.leader_timeout_ms
-            if not silent and self.better.get(z, 0) < self.cfg.hysteresis:
-                continue
+            if not silent:
+                continue  # a live leader is renamed on its epochs only (epochs.py)
             if cur is not None and cur[0] != VACANT and now < self.leased.get(z, -1e18) + self.cfg.lease_ms:
                 continue  # the old leader may still act
             cands = [(d, r) for r, (d, t) in self.reports.get(z, {}).items() if now - t <= fresh]
@@ -256,8 +282,13 @@ class SuperLeader:
                         q.append(n)
         return None
 
-    def _name(self, zone: int, leader: int, now: float) -> Output:
+    def _name(self, zone: int, leader: int, now: float, handover: int = -1) -> Output:
+        """``handover``: a live leader renamed, at that round (epochs.py)."""
         term = self._next_id()
+        self.outgoing.pop(zone, None)
+        if handover >= 0:
+            cur = self.leaders[zone]
+            self.outgoing[zone] = (cur[0], cur[1], handover)
         cur = self.leaders.get(zone, (VACANT, 0))[0]
         if cur not in (VACANT, leader):
             self.previous[zone] = cur
@@ -271,56 +302,6 @@ class SuperLeader:
         a = self._assignment(zone, leader, term)
         self.floors[zone] = a.tick
         return publish("DIRAC_LEADER", a)
-
-    def _epoch(self, s: m.zone_summary_t, now: float) -> list[Output]:
-        """Balance on an epoch once every led zone's summary of it is in: the
-        mandates are then a function of those rounds alone (DESIGN §2)."""
-        if s.epoch <= self.balanced or not self.balance:
-            return []
-        got = self.epochs.setdefault(s.epoch, {})
-        got[s.zone] = s
-        led = [z for z, (ldr, _) in self.leaders.items() if ldr != VACANT]
-        if any(z not in got for z in led) or now < self.grace_until or not self.confident(now):
-            return []
-        self.balanced = s.epoch
-        for e in [e for e in self.epochs if e <= s.epoch]:
-            del self.epochs[e]
-        return self._balance([got[z] for z in sorted(led)], s.epoch)
-
-    def _balance(self, summaries: list[m.zone_summary_t], epoch: int) -> list[Output]:
-        spare = {s.zone: s.idle - s.open_jobs for s in summaries if s.idle > s.open_jobs}
-        need = sorted(((s.open_jobs - s.idle - s.migrating, s.zone) for s in summaries), reverse=True)
-        out: list[Output] = []
-        for gap, z in need:
-            if gap <= 0:
-                break
-            path = self._nearest_spare(z, spare)
-            if path is None:
-                continue
-            src, nxt = path
-            count = min(gap, spare[src])
-            spare[src] -= count
-            mm = m.migration_mandate_t()
-            # the id too is the epoch's: a super-leader elected since gives the same
-            mm.super_term, mm.super_leader_id, mm.mandate_id = self.term, self.me, epoch * MANDATES_PER_EPOCH + len(out)
-            mm.from_zone, mm.to_zone, mm.count, mm.tick = src, nxt, count, epoch + self.cfg.mandate_lead
-            self.stats["mandates"] += 1
-            out.append(publish(zone_channel(src, "MANDATE"), mm))
-        return out
-
-    def _nearest_spare(self, target: int, spare: dict[int, int]) -> tuple[int, int] | None:
-        """(zone with idle robots to spare nearest to ``target``, its next zone toward it)."""
-        prev = {target: target}
-        q = deque([target])
-        while q:
-            z = q.popleft()
-            if spare.get(z, 0) > 0 and z != target:
-                return z, prev[z]
-            for n in self.layout.neighbours(z):
-                if n not in prev and self._adjacent(z, n):
-                    prev[n] = z
-                    q.append(n)
-        return None
 
     def _adjacent(self, a: int, b: int) -> bool:
         """Zones that share a side (a daisy chain steps side to side)."""

@@ -76,6 +76,13 @@ class Scenario:
     share: bool = True
 
 
+def follow_timeout_ms(cfg: ProtocolConfig, step_ms: float) -> float:
+    """How long the world lets a robot wait for its cell's occupant to move
+    on: longer than a robot may wait for its zones' ticks before it moves,
+    so that the occupant's lateness changes no outcome."""
+    return cfg.tick_wait_ms + 4 * step_ms
+
+
 def random_starts(grid: Grid, n: int, rng: np.random.Generator) -> list[Cell]:
     free = grid.free_cells()
     if n > len(free):
@@ -89,7 +96,7 @@ class FleetSim(FaultDriver):
         self.n = len(sc.starts)
         self.rng = np.random.default_rng([sc.seed, 7])
         self.world = World(sc.grid, dict(enumerate(sc.starts)), step_ms=sc.step_ms,
-                           follow_timeout_ms=4 * sc.step_ms)
+                           follow_timeout_ms=follow_timeout_ms(sc.protocol, sc.step_ms))
         self.net = SimNetwork(sc.seed, sc.faults.link)
         self.distances = Distances(sc.grid)
         self.cost = path_cost(self.distances)

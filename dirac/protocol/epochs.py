@@ -1,0 +1,100 @@
+"""The super-leader's decisions on epochs: every ``balance_ticks``-th round,
+each zone leader summarises the round it just committed (its balancing
+counts ride in every later summary too, so one lost does not lose the
+epoch). Decided on those alone, load balancing and the renaming of live
+leaders are functions of the rounds, not of when the summaries came: the
+same on a simulated clock and across real processes (DESIGN §2).
+
+* Balancing: once every led zone's summary of an epoch is in, a daisy chain
+  of mandates, each carried out by its zone at round epoch + mandate_lead.
+* Renaming: a member closer to the centroid than the leader for
+  ``hysteresis`` epochs in a row (a leader that left its zone is far from
+  it) takes over at round epoch + handover_lead: the old leader runs the
+  rounds before it under leases that end there, members follow it for
+  them, and it hands its last snapshot over (node.py, leader.py).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import TYPE_CHECKING
+
+import dirac_msgs as m
+
+from .io import Output, publish
+from .wire import zone_channel
+
+if TYPE_CHECKING:
+    from .superleader import SuperLeader
+
+MANDATES_PER_EPOCH = 1 << 10  # mandate ids: epoch x this + n
+TERM_SHIFT = 24  # (as superleader.TERM_SHIFT: a leader term is super_term << 24 | n)
+
+
+class Epochs:
+    """``SuperLeader``'s epoch decisions (a mixin)."""
+
+    def _epoch(self: SuperLeader, s: m.zone_summary_t, now: float) -> list[Output]:
+        out: list[Output] = []
+        if s.epoch > self.zone_epoch.get(s.zone, -1):
+            self.zone_epoch[s.zone] = s.epoch
+            out += self._reelect(s, now)
+        if s.epoch <= self.balanced or not self.balance:
+            return out
+        got = self.epochs.setdefault(s.epoch, {})
+        got[s.zone] = s
+        led = [z for z, (ldr, _) in self.leaders.items() if ldr >= 0]
+        if any(z not in got for z in led) or now < self.grace_until or not self.confident(now):
+            return out
+        self.balanced = s.epoch
+        for e in [e for e in self.epochs if e <= s.epoch]:
+            del self.epochs[e]
+        return out + self._balance([got[z] for z in sorted(led)], s.epoch)
+
+    def _reelect(self: SuperLeader, s: m.zone_summary_t, now: float) -> list[Output]:
+        """A better candidate for ``hysteresis`` epochs in a row: renamed at
+        round epoch + handover_lead (later if the epoch came late)."""
+        z = s.zone
+        if z in self.outgoing or self.leaders.get(z) != (s.leader_id, s.term) or s.term >> TERM_SHIFT < self.term:
+            return []
+        better = 0 <= s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4
+        self.better[z] = self.better.get(z, 0) + 1 if better else 0
+        if self.better[z] < self.cfg.hysteresis or now < self.grace_until or not self.confident(now):
+            return []
+        at = max(s.epoch, s.tick) + self.cfg.handover_lead  # (s.tick > s.epoch: it came late)
+        return [self._name(z, s.candidate_id, now, handover=at)]
+
+    def _balance(self: SuperLeader, summaries: list[m.zone_summary_t], epoch: int) -> list[Output]:
+        spare = {s.zone: s.idle - s.open_jobs for s in summaries if s.idle > s.open_jobs}
+        need = sorted(((s.open_jobs - s.idle - s.migrating, s.zone) for s in summaries), reverse=True)
+        out: list[Output] = []
+        for gap, z in need:
+            if gap <= 0:
+                break
+            path = self._nearest_spare(z, spare)
+            if path is None:
+                continue
+            src, nxt = path
+            count = min(gap, spare[src])
+            spare[src] -= count
+            mm = m.migration_mandate_t()
+            # the id too is the epoch's: a super-leader elected since gives the same
+            mm.super_term, mm.super_leader_id, mm.mandate_id = self.term, self.me, epoch * MANDATES_PER_EPOCH + len(out)
+            mm.from_zone, mm.to_zone, mm.count, mm.tick = src, nxt, count, epoch + self.cfg.mandate_lead
+            self.stats["mandates"] += 1
+            out.append(publish(zone_channel(src, "MANDATE"), mm))
+        return out
+
+    def _nearest_spare(self: SuperLeader, target: int, spare: dict[int, int]) -> tuple[int, int] | None:
+        """(zone with idle robots to spare nearest to ``target``, its next zone toward it)."""
+        prev = {target: target}
+        q = deque([target])
+        while q:
+            z = q.popleft()
+            if spare.get(z, 0) > 0 and z != target:
+                return z, prev[z]
+            for n in self.layout.neighbours(z):
+                if n not in prev and self._adjacent(z, n):
+                    prev[n] = z
+                    q.append(n)
+        return None

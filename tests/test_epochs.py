@@ -1,0 +1,79 @@
+"""The super-leader's epoch decisions (dirac/protocol/epochs.py): balancing
+and the renaming of live leaders, on the zones' epoch summaries only."""
+from dirac.protocol.epochs import MANDATES_PER_EPOCH
+from dirac.protocol.superleader import SuperLeader
+from test_superleader import CFG, LAYOUT, T1, msgs, summary
+
+E = 3 * CFG.balance_ticks  # an epoch
+
+
+def better(zone=4, epoch=E, tick=None, t=0.0):
+    """Zone 4's leader 7 (term T1 | 99) summarising an epoch where member 3 is closer to the centroid."""
+    s = summary(zone, 7, T1 | 99, t, pop=6, cand=3, cand_d=1, lead_d=40, epoch=epoch)
+    s.tick = epoch if tick is None else tick
+    return s
+
+
+def test_a_better_candidate_for_hysteresis_epochs_takes_over_at_a_set_round():
+    sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
+    sl.leaders[4] = (7, T1 | 99)
+    t = sl.grace_until + 1
+    for k in range(CFG.hysteresis - 1):
+        out = sl.on_summary(better(epoch=E + k * CFG.balance_ticks, t=t), t)
+        assert msgs(out, "DIRAC_LEADER") == []
+    out = sl.on_summary(better(epoch=E, t=t), t)  # the same epoch again (a periodic summary): counted once
+    assert msgs(out, "DIRAC_LEADER") == []
+    last = E + (CFG.hysteresis - 1) * CFG.balance_ticks
+    (a,) = msgs(sl.on_summary(better(epoch=last, t=t), t), "DIRAC_LEADER")
+    assert (a.zone, a.leader_id, a.previous_leader_id) == (4, 3, 7)
+    assert a.handover_tick == last + CFG.handover_lead and a.tick == a.handover_tick - 1
+    # the renamed leader runs the rounds before it under leases that end there
+    (lease,) = msgs(sl.on_summary(better(epoch=last, tick=last + 1, t=t + 50), t + 50), "DIRAC_LEASE")
+    assert (lease.leader_id, lease.leader_term, lease.until_tick) == (7, T1 | 99, a.handover_tick)
+    # re-announcements carry the hand-over round too
+    again = [x for x in msgs(sl.on_timer(t + 500), "DIRAC_LEADER") if x.zone == 4]
+    assert [x.handover_tick for x in again] in ([], [a.handover_tick])
+    # from its round on, only the new leader counts
+    assert msgs(sl.on_summary(better(epoch=last, tick=a.handover_tick, t=t + 900), t + 900), "DIRAC_LEASE") == []
+
+
+def test_an_epoch_summary_come_late_moves_the_hand_over_past_the_leader_s_round():
+    sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
+    sl.leaders[4] = (7, T1 | 99)
+    t = sl.grace_until + 1
+    for k in range(CFG.hysteresis - 1):
+        sl.on_summary(better(epoch=E + k * CFG.balance_ticks, t=t), t)
+    last = E + (CFG.hysteresis - 1) * CFG.balance_ticks
+    (a,) = msgs(sl.on_summary(better(epoch=last, tick=last + 6, t=t), t), "DIRAC_LEADER")
+    assert a.handover_tick == last + 6 + CFG.handover_lead
+
+
+def test_a_leader_as_close_as_any_member_is_never_renamed():
+    sl = SuperLeader(0, 1, 6, LAYOUT, CFG, 0.0)
+    sl.leaders[4] = (7, T1 | 99)
+    t = sl.grace_until + 1
+    for k in range(3 * CFG.hysteresis):
+        s = summary(4, 7, T1 | 99, t, pop=6, cand=3, cand_d=40, lead_d=40, epoch=E + k * CFG.balance_ticks)
+        assert msgs(sl.on_summary(s, t), "DIRAC_LEADER") == []
+
+
+def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
+    """On an epoch's summaries, once every led zone's is in; carried out
+    mandate_lead rounds later, with an id of the epoch's."""
+    sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    zones = {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}
+    for z, (leader, _, _) in zones.items():
+        sl.leaders[z] = (leader, T1 | (10 + z))
+    out = []
+    for i, (z, (leader, idle, jobs)) in enumerate(zones.items()):
+        assert msgs(out, "MANDATE") == []  # not before every led zone's summary of the epoch
+        out = sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs, epoch=30), t)
+    (mm,) = msgs(out, "MANDATE")
+    # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:
+    # the first hop of 6 -> 2 is 3 or 7 (side neighbours), never a diagonal jump
+    assert mm.from_zone == 6 and mm.to_zone in (3, 7) and mm.count == 4
+    assert mm.tick == 30 + CFG.mandate_lead and mm.mandate_id == 30 * MANDATES_PER_EPOCH
+    again = sl.on_summary(summary(6, 4, T1 | 16, t, pop=5, idle=4, epoch=30), t)
+    assert msgs(again, "MANDATE") == []  # an epoch is balanced once
+
