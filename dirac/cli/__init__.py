@@ -7,9 +7,9 @@ import sys
 
 from ..world.errors import MapFormatError
 from ..world.grid import CellError
-from . import demo, lifelong, mapf, sim
+from . import demo, launch, lifelong, mapf, sim
 
-COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "demo": demo}
+COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "launch": launch, "demo": demo}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -33,9 +33,11 @@ class TransportStats:
     published: int = 0
     received: int = 0
     dropped: Counter = field(default_factory=Counter)  # reason -> count
+    bytes_published: int = 0  # payload bytes (backends that count them)
 
     def as_dict(self) -> dict:
-        return {"published": self.published, "received": self.received, "dropped": dict(sorted(self.dropped.items()))}
+        return {"published": self.published, "received": self.received, "dropped": dict(sorted(self.dropped.items())),
+                "bytes_published": self.bytes_published}
 
 
 class Transport(ABC):

@@ -72,6 +72,7 @@ class LcmTransport(Transport):
             self.stats.dropped["send_error"] += 1
             return
         self.stats.published += 1
+        self.stats.bytes_published += len(data)
 
     # ----------------------------------------------------------- subscriptions
     def subscribe(self, channel: str) -> None:

@@ -1,0 +1,77 @@
+"""Run a scenario as real processes: the world (``dirac-world``), one
+``dirac-agent`` per robot and the job controller (``dirac-jobs``), over
+LCM (or DDS). Same scenario options as ``dirac sim``, so the two runs'
+digests can be compared; prints the same figures (``--json``: the same
+JSON), and stops every process it started.
+
+LCM: ``--isolate`` runs everything in a private network namespace it
+creates and deletes, over udpm:// multicast; without it, over tcpq:// to
+a hub on 127.0.0.1 that it starts (multicast never leaves a namespace
+here)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from ..runtime.launcher import Launch, LaunchConfig
+from ..runtime.scenario import Spec
+from ..sim.faults import parse_faults
+from . import sim
+from .common import emit
+
+HELP = "run a scenario as real processes (world, agents, job controller)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sim.add_arguments(p)
+    p.add_argument("--isolate", action="store_true", help="a private network namespace for the run (root)")
+    p.add_argument("--transport", default="lcm", choices=("lcm", "dds"), help="the robots' bus (default lcm)")
+    p.add_argument("--lcm-url", help="udpm://... (needs --isolate) or tcpq://127.0.0.1:PORT")
+    p.add_argument("--record", metavar="FILE", help="lcm-logger log of all traffic")
+    p.add_argument("--time-limit", type=float, default=120.0, metavar="S", help="wall seconds after the start (default 120)")
+    p.add_argument("--run-dir", help="reports, logs and state dirs (default: a new temp dir)")
+    p.add_argument("--png", metavar="FILE", help="a picture of the run (map, zones, leaders, paths)")
+
+
+def spec_of(args: argparse.Namespace) -> Spec:
+    sc = sim.scenario(args, args.seed)
+    return Spec(map=args.map, zones=args.zones, overlap=args.overlap, starts=list(sc.starts), jobs=list(sc.jobs),
+                seed=args.seed, step_ms=sc.step_ms, balance=sc.balance, max_ticks=sc.max_ticks).resolve()
+
+
+def launch(args: argparse.Namespace, progress=None) -> dict:
+    if args.sweep:
+        raise ValueError("--sweep is dirac sim's")
+    cfg = LaunchConfig(spec_of(args), parse_faults(args.faults), transport=args.transport, lcm_url=args.lcm_url,
+                       isolate=args.isolate, record=args.record, time_limit_s=args.time_limit,
+                       run_dir=Path(args.run_dir) if args.run_dir else None)
+    return Launch(cfg, progress).run()
+
+
+def _on_term(signum, frame):
+    raise KeyboardInterrupt  # the launcher's finally stops the processes and deletes the namespace
+
+
+def run(args: argparse.Namespace) -> int:
+    signal.signal(signal.SIGTERM, _on_term)
+    out = launch(args, lambda s: print(s, file=sys.stderr, flush=True))
+    s = out["summary"]
+    emit(s, args.json, f"dirac launch: {args.agents} robots, {args.jobs} jobs, seed {args.seed}, "
+                       f"{'isolated ' if args.isolate else ''}{s['lcm_url']}")
+    if not args.json:
+        for line in out["fault_log"]:
+            print(f"  fault: {line}")
+    if args.png:
+        from ..viz.run import render_run
+        print(f"picture: {render_run(out['run'], args.png)}", file=sys.stderr if args.json else sys.stdout)
+    if out["violations"]:
+        print(f"dirac launch: invariants violated: {out['violations']}", file=sys.stderr)
+        return 1
+    if not s["finished"]:
+        print(f"dirac launch: not finished: {s['jobs_done']}/{s['jobs_published']} jobs done in {s['ticks']} ticks "
+              f"({s['stopped_by']})", file=sys.stderr)
+        return sim.UNFINISHED
+    return 0

@@ -1,0 +1,245 @@
+"""``dirac launch``'s engine: the world, N agents and the job controller as
+processes (a ROS 2 launch file, in Python), optionally inside a private
+network namespace; waits for the jobs or a limit, stops everything it
+started, and gathers the reports into ``dirac sim``'s result.
+
+Start-up: every process builds its state, reports ready (a file in the run
+directory) and waits; the launcher then writes the epoch all clocks count
+from, so the machines start together as in the simulator.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import lcm
+
+from ..sim.faults import FaultPlan
+from .clock import ready_count, write_go
+from .faults import ProcessFaults, check_plan
+from .netns import Namespace
+from .procs import Proc, stop_all
+from .results import ProcessRun
+from .scenario import Spec, write_spec
+
+UDPM = "udpm://239.255.76.67:7667?ttl=0"
+LCM_SITE = Path(lcm.__file__).resolve().parent.parent  # site-packages: bin/, share/java/
+READY_S = 120.0  # every process ready within this (30 cold Python starts on 2 cores take ~20 s)
+
+
+def lcm_binary(name: str) -> str:
+    """The real lcm-* binary (the venv's bin/ wrappers do not pass signals on)."""
+    p = LCM_SITE / "bin" / name
+    if not p.exists():
+        raise FileNotFoundError(f"{p} not found (the lcm wheel ships it)")
+    return str(p)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def resolve_url(lcm_url: str | None, isolate: bool) -> tuple[str, int | None]:
+    """The LCM URL of the run and the port of the TCP hub to start (None: no hub)."""
+    if lcm_url is None:
+        if isolate:
+            return UDPM, None
+        port = free_port()
+        return f"tcpq://127.0.0.1:{port}", port
+    scheme = lcm_url.partition("://")[0]
+    if scheme == "udpm" and not isolate:
+        raise ValueError("udpm:// multicast runs only inside a private namespace here: add --isolate "
+                         "(or use tcpq://127.0.0.1:PORT)")
+    if scheme in ("memq", "file"):
+        raise ValueError(f"{scheme}:// cannot join separate processes: use udpm:// (with --isolate) or tcpq://")
+    if scheme == "tcpq":
+        host, _, port = lcm_url[len("tcpq://"):].partition(":")
+        if host not in ("127.0.0.1", "localhost"):
+            raise ValueError("tcpq:// only on 127.0.0.1 here")
+        return lcm_url, int(port.split("?")[0] or 7700)
+    if scheme != "udpm":
+        raise ValueError(f"not an LCM URL: {lcm_url!r}")
+    return lcm_url, None
+
+
+@dataclass
+class LaunchConfig:
+    spec: Spec
+    faults: FaultPlan = field(default_factory=FaultPlan)
+    transport: str = "lcm"
+    lcm_url: str | None = None
+    isolate: bool = False
+    record: str | None = None
+    time_limit_s: float = 120.0
+    run_dir: Path | None = None
+    fsync: bool = True
+    restart_pause_s: float = 0.0
+
+
+class Launch:
+    def __init__(self, cfg: LaunchConfig, progress: Callable[[str], None] | None = None) -> None:
+        self.cfg = cfg
+        self.progress = progress or (lambda s: None)
+        self.url, self.hub_port = resolve_url(cfg.lcm_url, cfg.isolate)
+        check_plan(cfg.faults, cfg.isolate)
+        self.run_dir = Path(cfg.run_dir or tempfile.mkdtemp(prefix="dirac-launch-"))
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.ns = Namespace(f"dirac-{os.getpid()}") if cfg.isolate else None
+        self.procs: dict[str, Proc] = {}
+        self.extra: list[Proc] = []  # hub, logger
+        self.n = cfg.spec.roster
+        self.epoch = 0.0
+
+    # ----------------------------------------------------------- processes
+    def _prefix(self) -> list[str]:
+        return self.ns.prefix() if self.ns is not None else []
+
+    def _env(self) -> dict:
+        return {**os.environ, "PYTHONUNBUFFERED": "1", "LCM_DEFAULT_URL": self.url}
+
+    def _py(self, name: str, module: str, *args: str) -> Proc:
+        cmd = self._prefix() + [sys.executable, "-m", module, *args]
+        p = Proc(name, cmd, self.run_dir / "logs" / f"{name}.log", env=self._env())
+        self.procs[name] = p
+        return p
+
+    def _spawn_all(self) -> None:
+        rd, sc = str(self.run_dir), str(self.run_dir / "scenario.json")
+        if self.hub_port is not None:
+            hub = Proc("hub", self._prefix() + ["java", "-cp", str(LCM_SITE / "share" / "java" / "lcm.jar"),
+                                                "lcm.lcm.TCPService", str(self.hub_port)],
+                       self.run_dir / "logs" / "hub.log")
+            hub.start()
+            self.extra.append(hub)
+            self._wait_port(self.hub_port)
+        if self.cfg.record:
+            rec = Proc("logger", self._prefix() + [lcm_binary("lcm-logger"), "-f", f"--lcm-url={self.url}",
+                                                   str(Path(self.cfg.record).resolve())],
+                       self.run_dir / "logs" / "logger.log", env=self._env())
+            rec.start()
+            self.extra.append(rec)
+        self._py("world", "dirac.runtime.world", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url).start()
+        agent_args = ["--hal", "sim", "--transport", self.cfg.transport, "--lcm-url", self.url,
+                      "--config", sc, "--run-dir", rd] + ([] if self.cfg.fsync else ["--no-fsync"])
+        for r in range(self.n):
+            self._py(f"agent-{r}", "dirac.runtime.agent", "--id", str(r), *agent_args).start()
+        self._py("jobs", "dirac.runtime.jobs", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url).start()
+
+    def _wait_port(self, port: int, timeout_s: float = 20.0) -> None:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    return
+            time.sleep(0.1)
+        raise RuntimeError(f"the LCM TCP hub did not listen on 127.0.0.1:{port}")
+
+    def _wait_ready(self) -> None:
+        want, end = self.n + 2, time.monotonic() + READY_S
+        last = -1
+        while (k := ready_count(self.run_dir)) < want:
+            dead = [p.name for p in self.procs.values() if not p.alive()]
+            if dead:
+                raise RuntimeError(f"died while starting: {', '.join(dead[:5])} (logs in {self.run_dir}/logs)")
+            if time.monotonic() > end:
+                raise RuntimeError(f"only {k}/{want} processes ready in {READY_S:.0f} s")
+            if k != last:
+                self.progress(f"launch: {k}/{want} processes ready")
+                last = k
+            time.sleep(0.05)
+
+    # ----------------------------------------------------------- faults
+    def _crash(self, r: int, why: str) -> None:
+        self.procs[f"agent-{r}"].kill9()
+
+    def _restart(self, r: int) -> None:
+        if self.cfg.restart_pause_s:
+            time.sleep(self.cfg.restart_pause_s)
+        self.procs[f"agent-{r}"].start()
+
+    def _set_loss(self, p: float) -> None:
+        if self.ns is None:
+            return
+        if p > 0:
+            self.ns.set_loss(100 * p)
+        else:
+            self.ns.clear_loss()
+
+    # ----------------------------------------------------------- the run
+    def run(self) -> dict:
+        if self.ns is not None:
+            self.ns.__enter__()
+        try:
+            return self._run()
+        finally:
+            stop_all(list(self.procs.values()) + self.extra[::-1])
+            if self.ns is not None:
+                self.ns.delete()
+
+    def _run(self) -> dict:
+        spec = self.cfg.spec
+        write_spec(self.run_dir / "scenario.json", spec)
+        faults = ProcessFaults(self.cfg.faults, self._crash, self._restart, self._set_loss, spec.layout.owner)
+        t0 = time.monotonic()
+        self._spawn_all()
+        self._wait_ready()
+        self.progress(f"launch: {self.n + 2} processes ready in {time.monotonic() - t0:.1f} s; go")
+        self.epoch = time.monotonic() + 0.2
+        write_go(self.run_dir, self.epoch)
+        faults.start()
+        finished, reason = self._monitor(faults)
+        end = time.monotonic()
+        wall = end - self.epoch
+        agents = [p for n, p in self.procs.items() if n.startswith("agent-")]
+        stop_all(agents)
+        stop_all([self.procs["jobs"]])
+        stop_all([self.procs["world"]])
+        run = ProcessRun(self.run_dir, spec, self.cfg.faults, self.n, (end - self.epoch) * 1000, faults.log)
+        res = run.result(wall)
+        s = res.summary
+        s.update({"transport": self.cfg.transport, "lcm_url": self.url, "isolated": self.cfg.isolate,
+                  "processes": self.n + 2, "agent_starts": sum(p.starts for p in agents),
+                  "stopped_by": reason, "transport_dropped": run.transport_dropped(),
+                  "hal_repeats": run.world_report.get("repeats", 0), "run_dir": str(self.run_dir)})
+        return {"summary": s, "fault_log": res.fault_log, "violations": res.violations, "run": run}
+
+    def _monitor(self, faults: ProcessFaults) -> tuple[bool, str]:
+        limit = self.epoch + self.cfg.time_limit_s
+        last_print, tick = 0.0, -1
+        while True:
+            time.sleep(0.05)
+            st = _read(self.run_dir / "world.status.json")
+            jobs = _read(self.run_dir / "jobs.status.json")
+            tick = st.get("max_tick", tick)
+            faults.step(tick, st)
+            now = time.monotonic()
+            if now - last_print >= 1.0:
+                alive = sum(p.alive() for n, p in self.procs.items() if n.startswith("agent-"))
+                self.progress(f"launch: t={now - self.epoch:.1f}s tick {tick} jobs {jobs.get('jobs_done', 0)}/"
+                              f"{len(self.cfg.spec.jobs)} agents {alive}/{self.n}")
+                last_print = now
+            if not self.procs["jobs"].alive():
+                return True, "jobs done"
+            if not self.procs["world"].alive():
+                return False, "world died"
+            if tick >= self.cfg.spec.max_ticks:
+                return False, "max ticks"
+            if now > limit:
+                return False, "time limit"
+
+
+def _read(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
