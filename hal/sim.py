@@ -39,6 +39,7 @@ class SimHal(Hal):
         self.own_bus = transport is None
         self.bus.subscribe(feedback_channel(robot))
         self.retransmit_ms = retransmit_ms
+        self.accepted_wait_ms = 3 * retransmit_ms  # an accepted move is re-asked for later
         self.seq = time.time_ns() // 1000
         self.pending: dict[int, tuple[m.hal_command_t, float]] = {}  # seq -> (command, last sent)
         self.results: list[MoveResult] = []
@@ -98,6 +99,8 @@ class SimHal(Hal):
             entry = self.pending.get(fb.seq)
             if entry is None:
                 continue
+            if fb.status == FB.ACCEPTED:  # under way: its outcome takes a step time
+                self.pending[fb.seq] = (entry[0], entry[1] + self.accepted_wait_ms)
             if entry[0].kind == m.hal_command_t.STOP:
                 if fb.status == FB.POSE:  # a STOP's answer
                     del self.pending[fb.seq]

@@ -77,8 +77,8 @@ class Namespace:
         """Drop ``percent`` % of LCM datagrams as they arrive (input hook: a
         drop on output would fail sendto with EPERM instead)."""
         self.nft(f"table inet {TABLE}\ndelete table inet {TABLE}\n"
-                 f"table inet {TABLE} {{ chain loss {{ type filter hook input priority 0; policy accept;\n"
-                 f"  udp dport {LCM_PORT} numgen random mod 100 < {int(round(percent))} drop\n }} }}\n")
+                 f"table inet {TABLE} {{\n chain loss {{\n  type filter hook input priority 0; policy accept;\n"
+                 f"  udp dport {LCM_PORT} numgen random mod 100 < {int(round(percent))} drop\n }}\n}}\n")
 
     def clear_loss(self) -> None:
         self.nft(f"table inet {TABLE}\ndelete table inet {TABLE}\n")

@@ -1,0 +1,43 @@
+"""Faults across processes: kill -9 of a plain robot, of a zone leader and
+of the super-leader, each restarted; 10% loss by nftables in the namespace.
+The fleet finishes with no collision, no job lost or duplicated."""
+
+from __future__ import annotations
+
+import pytest
+
+from dirac.cli import build_parser
+from dirac.cli.launch import launch
+
+from .conftest import assert_clean, need_nft, run_launch
+
+pytestmark = pytest.mark.processes
+
+
+def test_kill_plain_robot_and_leader_then_restart(tmp_path):
+    out = run_launch(tmp_path, "--faults", "crash=robot0@6,restart=robot0@12,crash-leader@18,restart@26")
+    assert_clean(out)
+    log = "\n".join(out["fault_log"])
+    assert "kill -9 robot 0" in log and "restart robot 0" in log
+    assert log.count("kill -9") == 2 and log.count("restart robot") == 2, log
+    assert out["summary"]["agent_starts"] == 5 + 2
+
+
+def test_kill_super_leader_then_restart(tmp_path):
+    out = run_launch(tmp_path, "--faults", "crash-super@8,restart@20")
+    assert_clean(out)
+    assert "kill -9" in "\n".join(out["fault_log"]), out["fault_log"]
+    assert out["summary"]["super_leader_changes"] >= 1
+
+
+def test_ten_percent_loss(tmp_path):
+    need_nft()
+    out = run_launch(tmp_path, "--faults", "loss=0.1")
+    assert_clean(out)
+    assert out["summary"]["hal_repeats"] > 0  # lost HAL datagrams were re-sent
+
+
+def test_loss_needs_isolation(tmp_path):
+    args = build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--faults", "loss=0.1"])
+    with pytest.raises(ValueError, match="--isolate"):
+        launch(args)

@@ -1,0 +1,63 @@
+"""The runtime's pieces that run in one process: stable storage, the world's
+HAL server (a repeated seq executed at most once), the launcher's URL rules."""
+
+from __future__ import annotations
+
+import dirac_msgs as m
+import pytest
+
+from dirac.runtime.launcher import resolve_url
+from dirac.runtime.store import StateDir
+from dirac.runtime.world import WorldServer
+from dirac.world.maps import load_paper_map
+from hal.sim import CMD_CHANNEL
+from sim_backend.world import World
+
+FB = m.hal_feedback_t
+
+
+def test_state_dir_round_trip_and_restart(tmp_path):
+    s = StateDir(tmp_path / "r1")
+    s.write("vote", (3, 7))
+    s.write("zone/4", {"tick": 9})
+    s.write("vote", (4, 7))
+    (tmp_path / "r1" / "junk.pkl").write_bytes(b"not a pickle")
+    again = StateDir(tmp_path / "r1")
+    assert again.load() == {"vote": (4, 7), "zone/4": {"tick": 9}}
+    assert [again.bump(), again.bump()] == [0, 1]
+
+
+def cmd(robot: int, seq: int, tick: int, cell: int, kind: int = m.hal_command_t.MOVE) -> bytes:
+    c = m.hal_command_t()
+    c.robot_id, c.seq, c.tick, c.kind, c.from_cell, c.to_cell = robot, seq, tick, kind, -1, cell
+    return c.encode()
+
+
+def statuses(out) -> list[tuple[int, int, int]]:
+    return [(f.seq, f.status, f.cell) for f in (FB.decode(p.data) for p in out)]
+
+
+def test_world_server_executes_a_seq_once():
+    grid = load_paper_map()
+    start = int(grid.free_cells()[0])
+    nxt = next(c for c in (start + 1, start + grid.width) if grid.is_free(c))
+    srv = WorldServer(World(grid, {0: start}, step_ms=100.0), 9)
+    srv._last_poll = []
+    assert statuses(srv.handle(CMD_CHANNEL, cmd(0, 1, -1, -1, m.hal_command_t.STOP), 0.0)) == [(1, FB.POSE, start)]
+    assert statuses(srv.handle(CMD_CHANNEL, cmd(0, 5, 0, nxt), 0.0)) == [(5, FB.ACCEPTED, start)]
+    assert statuses(srv.handle(CMD_CHANNEL, cmd(0, 5, 0, nxt), 10.0)) == [(5, FB.ACCEPTED, start)]  # a repeat
+    assert srv.next_deadline() == 100.0
+    assert statuses(srv.on_timer(100.0)) == [(5, FB.DONE, nxt)]
+    assert statuses(srv.handle(CMD_CHANNEL, cmd(0, 5, 0, nxt), 150.0)) == [(5, FB.DONE, nxt)]  # answered, not redone
+    assert statuses(srv.handle(CMD_CHANNEL, cmd(0, 4, 0, nxt), 150.0)) == []  # older: ignored
+    assert srv.world.log() == [(0, 0, start, nxt)] and srv.repeats == 3
+    assert srv.handle(CMD_CHANNEL, b"garbage", 160.0) == [] and srv.bad == 1
+
+
+def test_launch_url_rules():
+    assert resolve_url(None, True)[0].startswith("udpm://")
+    assert resolve_url(None, False)[0].startswith("tcpq://127.0.0.1:")
+    with pytest.raises(ValueError, match="--isolate"):
+        resolve_url("udpm://239.255.76.67:7667?ttl=0", False)
+    with pytest.raises(ValueError):
+        resolve_url("memq://", True)
