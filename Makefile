@@ -59,7 +59,9 @@ test: deps venv
 	@rc=0; $(VPY) -m pytest -q tests/ || rc=$$?; \
 	  if [ $$rc = 5 ]; then echo "make test: pytest collected no tests (exit 5)"; fi; exit $$rc
 
-demo: venv
+# The paper's experiment as real processes (needs root: a private network namespace,
+# iproute2 and nftables from deps). The planner-only demo: $(VENV)/bin/dirac demo --planner
+demo: deps venv
 	$(VENV)/bin/dirac demo
 
 bench: venv

@@ -98,7 +98,7 @@ def test_lifelong_needs_an_instance(capsys) -> None:
 
 
 def test_demo_prints_a_table_and_writes_a_picture(capsys, tmp_path) -> None:
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--planner", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "pibt" in out and "force" in out and out.strip().splitlines()[-1].startswith("digest ")
     png = tmp_path / "demo-planner.png"

@@ -1,7 +1,12 @@
-"""The planner on the paper's map: 30 robots with seeded random starts and
-goals on the 30x30 map with 9 zones, solved by DiRAC's default resolver and
-by the paper's force model, checked by the independent validator; prints a
-table and the digest and writes a picture of the run."""
+"""The paper's experiment as real processes (the default): 30 robot
+processes on the paper's 30x30 map with 3x3 zones and 50 jobs, over LCM
+udpm multicast inside a private network namespace (``dirac launch
+--isolate``); prints the results table and the digest and writes a picture
+of the run.
+
+``--planner``: the planner alone on the same map: 30 robots with seeded
+random starts and goals, solved by DiRAC's default resolver and by the
+paper's force model, checked by the independent validator."""
 
 from __future__ import annotations
 
@@ -18,10 +23,13 @@ from ..viz.paths import render_paths
 from ..world.maps import load_paper_map
 from ..world.zones import ZoneLayout
 
-HELP = "the planner demo on the paper's 30x30 map"
+HELP = "the paper's experiment as real processes (--planner: the planner demo)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--planner", action="store_true", help="the planner demo (one process, no protocol)")
+    p.add_argument("--jobs", type=int, default=50, metavar="J", help="jobs (default 50; not --planner)")
+    p.add_argument("--time-limit", type=float, default=100.0, metavar="S", help="wall seconds (default 100)")
     p.add_argument("--agents", type=int, default=30, metavar="N", help="robots (default 30)")
     p.add_argument("--seed", type=int, default=0, help="seed of starts, goals and the planner (default 0)")
     p.add_argument("--max-steps", type=int, default=300, metavar="K")
@@ -29,6 +37,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    return run_planner(args) if args.planner else run_launch(args)
+
+
+def run_launch(args: argparse.Namespace) -> int:
+    from . import build_parser, launch
+
+    png = Path(args.out) / "demo-launch.png"
+    largs = build_parser().parse_args([
+        "launch", "--paper", "--agents", str(args.agents), "--jobs", str(args.jobs), "--zones", "3x3",
+        "--seed", str(args.seed), "--isolate", "--time-limit", str(args.time_limit), "--png", str(png)])
+    print(f"DiRAC demo: the paper's experiment as {args.agents} robot processes + world + job controller, "
+          f"{args.jobs} jobs, 3x3 zones, LCM udpm in a private network namespace", flush=True)
+    return launch.run(largs)
+
+
+def run_planner(args: argparse.Namespace) -> int:
     grid = load_paper_map()
     zones = ZoneLayout(grid.height, grid.width, 3, 3, 1)
     rng = random.Random(args.seed)
