@@ -7,7 +7,10 @@ when the fleet stalls.
     restart[=robot7]@600                                           start it again (its state dir kept)
     loss=0.1                            nftables: drop 10% of LCM datagrams on input, whole run
     lossburst=0.5@100-200               the same, in a window
-    partition=zone4@300-500, partition=robot3+robot5@...           needs the mesh (not yet: refused)
+    partition=zone4@300-500, partition=robot3+robot5@..., partition=leader=zone4@...
+                                        the chosen robots cut off from the other robots and the
+                                        controller (mesh.py: per-process namespaces on a bridge);
+                                        the world is never cut (a robot's HAL is its own hardware)
 
 Not between processes (refused): dup, reorder, delay, crash-random.
 """
@@ -20,7 +23,7 @@ from typing import Callable
 from ..sim.faults import FaultEvent, FaultPlan
 from ..sim.network import LinkModel
 
-SUPPORTED = ("crash", "crash-leader", "crash-super", "restart", "lossburst")
+SUPPORTED = ("crash", "crash-leader", "crash-super", "restart", "lossburst", "partition")
 
 
 def check_plan(plan: FaultPlan, isolated: bool) -> None:
@@ -31,9 +34,8 @@ def check_plan(plan: FaultPlan, isolated: bool) -> None:
     if plan.link.delay_ms != base.delay_ms:
         raise ValueError("--faults: delay cannot be made between processes (no netem in this kernel)")
     for ev in plan.events:
-        if ev.kind == "partition":
-            raise ValueError("--faults: partition between processes is not implemented yet (needs per-robot "
-                             "namespaces on a bridge)")
+        if ev.kind == "partition" and not isolated:
+            raise ValueError("--faults: a partition is made with nftables between namespaces: add --isolate")
         if ev.kind not in SUPPORTED:
             raise ValueError(f"--faults: {ev.kind} is not supported by dirac launch (supported: "
                              f"{', '.join(SUPPORTED)}, loss)")
@@ -47,7 +49,10 @@ class ProcessFaults:
     ``set_loss(p)``), looked up against the world's status."""
 
     def __init__(self, plan: FaultPlan, crash: Callable[[int, str], None], restart: Callable[[int], None],
-                 set_loss: Callable[[float], None], home_zone: Callable[[int], int], window_s: float = 20.0) -> None:
+                 set_loss: Callable[[float], None], home_zone: Callable[[int], int], window_s: float = 20.0,
+                 partition: Callable[[set[int]], None] = lambda robots: None,
+                 heal: Callable[[], int] = lambda: 0) -> None:
+        self.partition, self.heal = partition, heal
         self.plan = plan
         self.pending = list(plan.events)
         self.crash_, self.restart_, self.set_loss, self.home_zone = crash, restart, set_loss, home_zone
@@ -68,14 +73,24 @@ class ProcessFaults:
         for ev, t0 in list(self.open):
             if tick >= ev.until or time.monotonic() - t0 > self.window_s:
                 self.open.remove((ev, t0))
-                self.set_loss(self.plan.link.loss)
-                self.log.append(f"tick {tick}: end {ev}")
+                note = ""
+                if ev.kind == "partition":
+                    note = f" ({self.heal()} datagrams dropped at the cut)"
+                else:
+                    self.set_loss(self.plan.link.loss)
+                self.log.append(f"tick {tick}: end {ev}{note}")
 
     def _begin(self, ev: FaultEvent, tick: int, status: dict) -> None:
         if ev.kind == "lossburst":
             self.set_loss(ev.value or 0.0)
             self.open.append((ev, time.monotonic()))
             self.log.append(f"tick {tick}: {ev}")
+            return
+        if ev.kind == "partition":
+            robots = self._cut_off(ev.target, status)
+            self.partition(robots)
+            self.open.append((ev, time.monotonic()))
+            self.log.append(f"tick {tick}: {ev}: robots {sorted(robots)} cut off")
             return
         if ev.kind == "restart":
             who = sorted(self.crashed) if ev.target is None else [int(ev.target[5:])]
@@ -92,6 +107,15 @@ class ProcessFaults:
         self.crashed.add(r)
         self.crash_(r, str(ev))
         self.log.append(f"tick {tick}: kill -9 robot {r} ({ev})")
+
+    def _cut_off(self, target: str, status: dict) -> set[int]:
+        if target.startswith("leader="):
+            r = status.get("leader_of", {}).get(target[len("leader=zone"):])
+            return {r} if r is not None and r >= 0 else set()
+        if target.startswith("zone"):
+            z = int(target[4:])
+            return {r for r, cell in enumerate(status.get("positions", [])) if self.home_zone(cell) == z}
+        return {int(x[5:]) for x in target.split("+")}
 
     def _victim(self, ev: FaultEvent, status: dict) -> int | None:
         if ev.kind == "crash":

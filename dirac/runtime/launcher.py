@@ -25,6 +25,7 @@ import lcm
 from ..sim.faults import FaultPlan
 from .clock import ready_count, write_go
 from .faults import ProcessFaults, check_plan
+from .mesh import UDPM_TTL1, Mesh
 from .netns import Namespace
 from .procs import Proc, stop_all
 from .results import ProcessRun
@@ -90,25 +91,30 @@ class Launch:
     def __init__(self, cfg: LaunchConfig, progress: Callable[[str], None] | None = None) -> None:
         self.cfg = cfg
         self.progress = progress or (lambda s: None)
-        self.url, self.hub_port = resolve_url(cfg.lcm_url, cfg.isolate)
+        self.mesh_mode = any(e.kind == "partition" for e in cfg.faults.events)
         check_plan(cfg.faults, cfg.isolate)
+        self.url, self.hub_port = resolve_url(cfg.lcm_url or (UDPM_TTL1 if self.mesh_mode else None), cfg.isolate)
         self.run_dir = Path(cfg.run_dir or tempfile.mkdtemp(prefix="dirac-launch-"))
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.ns = Namespace(f"dirac-{os.getpid()}") if cfg.isolate else None
+        self.n = cfg.spec.roster
+        names = ["world", "jobs", "logger", *(f"agent-{r}" for r in range(self.n))]
+        tag = f"dirac-{os.getpid()}"
+        self.ns = (Mesh(tag, names) if self.mesh_mode else Namespace(tag)) if cfg.isolate else None
         self.procs: dict[str, Proc] = {}
         self.extra: list[Proc] = []  # hub, logger
-        self.n = cfg.spec.roster
         self.epoch = 0.0
 
     # ----------------------------------------------------------- processes
-    def _prefix(self) -> list[str]:
-        return self.ns.prefix() if self.ns is not None else []
+    def _prefix(self, name: str = "") -> list[str]:
+        if self.ns is None:
+            return []
+        return self.ns.prefix(name) if isinstance(self.ns, Mesh) else self.ns.prefix()
 
     def _env(self) -> dict:
         return {**os.environ, "PYTHONUNBUFFERED": "1", "LCM_DEFAULT_URL": self.url}
 
     def _py(self, name: str, module: str, *args: str) -> Proc:
-        cmd = self._prefix() + [sys.executable, "-m", module, *args]
+        cmd = self._prefix(name) + [sys.executable, "-m", module, *args]
         p = Proc(name, cmd, self.run_dir / "logs" / f"{name}.log", env=self._env())
         self.procs[name] = p
         return p
@@ -123,7 +129,7 @@ class Launch:
             self.extra.append(hub)
             self._wait_port(self.hub_port)
         if self.cfg.record:
-            rec = Proc("logger", self._prefix() + [lcm_binary("lcm-logger"), "-f", f"--lcm-url={self.url}",
+            rec = Proc("logger", self._prefix("logger") + [lcm_binary("lcm-logger"), "-f", f"--lcm-url={self.url}",
                                                    str(Path(self.cfg.record).resolve())],
                        self.run_dir / "logs" / "logger.log", env=self._env())
             rec.start()
@@ -167,6 +173,11 @@ class Launch:
             time.sleep(self.cfg.restart_pause_s)
         self.procs[f"agent-{r}"].start()
 
+    def _partition(self, robots: set[int]) -> None:
+        side = {f"agent-{r}" for r in robots}
+        others = {f"agent-{r}" for r in range(self.n)} - side | {"jobs"}
+        self.ns.partition(side, others)
+
     def _set_loss(self, p: float) -> None:
         if self.ns is None:
             return
@@ -189,7 +200,8 @@ class Launch:
     def _run(self) -> dict:
         spec = self.cfg.spec
         write_spec(self.run_dir / "scenario.json", spec)
-        faults = ProcessFaults(self.cfg.faults, self._crash, self._restart, self._set_loss, spec.layout.owner)
+        faults = ProcessFaults(self.cfg.faults, self._crash, self._restart, self._set_loss, spec.layout.owner,
+                               partition=self._partition, heal=lambda: self.ns.heal() if isinstance(self.ns, Mesh) else 0)
         t0 = time.monotonic()
         self._spawn_all()
         self._wait_ready()
@@ -208,6 +220,7 @@ class Launch:
         res = run.result(wall)
         s = res.summary
         s.update({"transport": self.cfg.transport, "lcm_url": self.url, "isolated": self.cfg.isolate,
+                  "namespaces": "one per process, on a bridge" if self.mesh_mode else "one" if self.ns else "none",
                   "processes": self.n + 2, "agent_starts": sum(p.starts for p in agents),
                   "stopped_by": reason, "transport_dropped": run.transport_dropped(),
                   "hal_repeats": run.world_report.get("repeats", 0), "run_dir": str(self.run_dir)})

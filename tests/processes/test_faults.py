@@ -41,3 +41,14 @@ def test_loss_needs_isolation(tmp_path):
     args = build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--faults", "loss=0.1"])
     with pytest.raises(ValueError, match="--isolate"):
         launch(args)
+
+
+def test_partition_cuts_traffic_and_heals(tmp_path):
+    need_nft()
+    out = run_launch(tmp_path, "--faults", "partition=robot0+robot1@8-22")
+    assert_clean(out)
+    assert out["summary"]["namespaces"] == "one per process, on a bridge"
+    log = "\n".join(out["fault_log"])
+    assert "robots [0, 1] cut off" in log, log
+    dropped = int(log.split("(")[-1].split()[0])
+    assert dropped > 0, log  # the cut really dropped datagrams
