@@ -18,6 +18,7 @@ BENCHMARKS: tuple[str, ...] = (
     "lifelong_bench",
     "fleet_bench",
     "scale_bench",
+    "process_bench",  # robot processes in real time (root: namespaces)
     "sweep_bench",  # 10,000 seeds: ~2 h on 2 cores (--quick: 500)
 )
 

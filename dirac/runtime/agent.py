@@ -91,11 +91,24 @@ def main(argv: list[str] | None = None) -> int:
         node = build_node(args, spec, hal.pose(), stable, incarnation, rt.clock.now())
     rt.machine = node
     rt.apply(node.start(rt.clock.now()))
-    rt.run()
+    profiled(rt, args.id)
     dump(run_dir / f"{name}.pkl", report(node, rt))
     hal.close()
     bus.close()
     return 0
+
+
+def profiled(rt: Runtime, robot: int) -> None:
+    """rt.run(), under cProfile when DIRAC_PROFILE_ROBOT names this robot
+    (stats to $DIRAC_PROFILE_OUT: the process bench's profile)."""
+    if os.environ.get("DIRAC_PROFILE_ROBOT") != str(robot):
+        rt.run()
+        return
+    import cProfile
+
+    prof = cProfile.Profile()
+    prof.runcall(rt.run)
+    prof.dump_stats(os.environ.get("DIRAC_PROFILE_OUT", f"agent-{robot}.prof"))
 
 
 def _describe(node: Node, hal) -> dict:

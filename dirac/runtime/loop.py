@@ -137,7 +137,8 @@ class Runtime:
     def status(self) -> dict:
         st = self.bus.stats
         return {"name": self.name, "pid": os.getpid(), "t_ms": round(self.clock.now(), 1),
-                "up_s": round(time.monotonic() - self.started, 2), "in": st.received, "out": st.published,
+                "up_s": round(time.monotonic() - self.started, 2), "cpu_s": round(sum(os.times()[:2]), 3),
+                "in": st.received, "out": st.published,
                 "dropped": dict(st.dropped), **vars(self.n), **self.describe()}
 
     def _status(self, force: bool = False) -> None:

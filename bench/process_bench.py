@@ -1,0 +1,199 @@
+"""Robot processes in real time: ticks/s and tick latency p50/p99 for 5 ... 100
+``dirac-agent`` processes (``dirac launch --isolate``, LCM udpm, the paper's
+map, 3x3 zones), beside the floor measured in the same run:
+
+    floor = 4 one-way LCM hops (tick -> states -> snapshot -> acks)
+          + the CPU time one round costs the whole fleet / the cores
+
+(one-way hop: half the median round trip of a ping-pong between two
+processes in a private namespace; CPU: the agents' own user+system time
+over the run / ticks). Targets: >= 10 ticks/s at 30 robots, >= 2 at 100,
+p99 <= 3x the floor at 30. Writes bench/out/process.{json,md,png} and a
+profile of robot 0 at 30 robots (bench/out/process-profile.txt).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pstats
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "bench" / "out"
+ROWS = (5, 10, 20, 30, 60, 100)
+TARGETS = {30: 10.0, 100: 2.0}
+
+PING = textwrap.dedent("""
+    import sys, time
+    from dirac.transport import open_transport
+    role, n = sys.argv[1], int(sys.argv[2])
+    bus = open_transport("udpm://239.255.76.67:7667?ttl=0")
+    bus.subscribe("PONG" if role == "a" else "PING")
+    if role == "b":
+        print("ready", flush=True)
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            for r in bus.receive(0.5):
+                if r.data == b"stop":
+                    sys.exit(0)
+                bus.publish("PONG", r.data)
+    rtts = []
+    for i in range(n):
+        t0 = time.perf_counter()
+        bus.publish("PING", i.to_bytes(8, "little"))
+        got = bus.receive(1.0)
+        if got:
+            rtts.append(time.perf_counter() - t0)
+    bus.publish("PING", b"stop")
+    print(sorted(rtts)[len(rtts) // 2] if rtts else "nan")
+""")
+
+
+def one_way_hop_ms(ns: str) -> float:
+    exe = ["ip", "netns", "exec", ns, sys.executable, "-c", PING]
+    b = subprocess.Popen(exe + ["b", "0"], stdout=subprocess.PIPE, text=True)
+    try:
+        b.stdout.readline()
+        a = subprocess.run(exe + ["a", "300"], capture_output=True, text=True, timeout=60)
+        return float(a.stdout.strip()) * 1000 / 2
+    finally:
+        b.wait(timeout=10) if b.poll() is None else None
+
+
+def hop_in_fresh_namespace() -> float:
+    from dirac.runtime.netns import Namespace
+
+    with Namespace(f"dirac-bench-{os.getpid()}") as ns:
+        return one_way_hop_ms(ns.name)
+
+
+def row(n: int, time_limit: float, cores: int, profile: bool) -> dict:
+    from dirac.cli import build_parser
+    from dirac.cli.launch import launch
+
+    hop = hop_in_fresh_namespace()
+    run_dir = Path(f"/tmp/dirac-process-bench-{n}")
+    subprocess.run(["rm", "-rf", str(run_dir)])
+    env_keep = dict(os.environ)
+    if profile:
+        os.environ["DIRAC_PROFILE_ROBOT"] = "0"
+        os.environ["DIRAC_PROFILE_OUT"] = str(OUT / "process-robot0.prof")
+    try:
+        args = build_parser().parse_args(["launch", "--paper", "--agents", str(n), "--jobs", str(2 * n),
+                                          "--seed", "0", "--isolate", "--time-limit", str(time_limit),
+                                          "--run-dir", str(run_dir), "--json"])
+        out = launch(args)
+    finally:
+        os.environ.clear()
+        os.environ.update(env_keep)
+    s, run = out["summary"], out["run"]
+    times = np.asarray(run.tick_times, dtype=float)
+    lat = np.diff(times)
+    ticks = len(times) - 1
+    span = (times[-1] - times[0]) / 1000 if ticks > 0 else float("nan")
+    cpu = sum(a["status"].get("cpu_s", 0.0) for a in run.agents.values())
+    cpu_round_ms = 1000 * cpu / max(1, s["ticks"])
+    floor = 4 * hop + cpu_round_ms / cores
+    return {"robots": n, "ticks": ticks, "ticks_per_s": ticks / span if span > 0 else None,
+            "p50_ms": float(np.percentile(lat, 50)) if len(lat) else None,
+            "p99_ms": float(np.percentile(lat, 99)) if len(lat) else None,
+            "hop_ms": hop, "cpu_per_round_ms": cpu_round_ms, "floor_ms": floor,
+            "jobs_done": s["jobs_done"], "jobs": s["jobs_published"], "collisions": s["collisions"],
+            "leader_changes": s["leader_changes"], "msg_per_robot_tick": s["messages_per_robot_per_tick"],
+            "stopped_by": s["stopped_by"], "digest": s["digest"]}
+
+
+def table(rows: list[dict]) -> list[str]:
+    head = "| robots | ticks | ticks/s | p50 ms | p99 ms | floor ms | p99/floor | hop ms | CPU/round ms | jobs | collisions | target |"
+    lines = [head, "|---" * 12 + "|"]
+    for r in rows:
+        tgt = TARGETS.get(r["robots"])
+        ok = ""
+        if tgt is not None and r["ticks_per_s"] is not None:
+            ok = f">= {tgt:g}/s: {'met' if r['ticks_per_s'] >= tgt else 'NOT met'}"
+            if r["robots"] == 30 and r["p99_ms"] is not None:
+                ok += f"; p99 <= 3x floor: {'met' if r['p99_ms'] <= 3 * r['floor_ms'] else 'NOT met'}"
+        f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"
+        lines.append(f"| {r['robots']} | {r['ticks']} | {f(r['ticks_per_s'], 2)} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
+                     f"{f(r['floor_ms'])} | {f(r['p99_ms'] / r['floor_ms'] if r['p99_ms'] else None, 2)} | "
+                     f"{f(r['hop_ms'], 3)} | {f(r['cpu_per_round_ms'])} | {r['jobs_done']}/{r['jobs']} | "
+                     f"{r['collisions']} | {ok} |")
+    return lines
+
+
+def profile_text(top: int = 25) -> str:
+    path = OUT / "process-robot0.prof"
+    if not path.exists():
+        return "(no profile)"
+    import io
+
+    buf = io.StringIO()
+    st = pstats.Stats(str(path), stream=buf)
+    st.sort_stats("tottime").print_stats(top)
+    return buf.getvalue()
+
+
+def plot(rows: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = [r["robots"] for r in rows]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    a.plot(n, [r["ticks_per_s"] or 0 for r in rows], "o-", label="ticks/s")
+    a.plot(list(TARGETS), list(TARGETS.values()), "r*", ms=10, label="target")
+    a.set_xlabel("robot processes")
+    a.set_ylabel("ticks/s")
+    a.legend()
+    b.plot(n, [r["p50_ms"] or 0 for r in rows], "o-", label="p50")
+    b.plot(n, [r["p99_ms"] or 0 for r in rows], "s-", label="p99")
+    b.plot(n, [r["floor_ms"] for r in rows], "k--", label="floor")
+    b.set_xlabel("robot processes")
+    b.set_ylabel("tick latency, ms")
+    b.set_yscale("log")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(OUT / "process.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="5, 10 and 30 robots only")
+    ap.add_argument("--rows", help="comma-separated robot counts")
+    ap.add_argument("--time-limit", type=float, default=40.0)
+    args = ap.parse_args(argv)
+    if os.geteuid() != 0:
+        print("process_bench: needs root (a private network namespace); skipped", file=sys.stderr)
+        return 0
+    counts = [int(x) for x in args.rows.split(",")] if args.rows else ([5, 10, 30] if args.quick else list(ROWS))
+    cores = os.cpu_count() or 1
+    OUT.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n in counts:
+        t0 = time.perf_counter()
+        rows.append(row(n, args.time_limit, cores, profile=(n == 30)))
+        print(f"process_bench: {n} robots done in {time.perf_counter() - t0:.0f} s: {rows[-1]}", file=sys.stderr)
+    lines = table(rows)
+    print("\n".join(lines))
+    load = open("/proc/loadavg").read().split()[:3]
+    md = ["# Robot processes in real time (bench/process_bench.py)", "",
+          f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
+          *lines, "", "## Profile: robot 0 at 30 robots (tottime)", "", "```", profile_text(), "```"]
+    (OUT / "process.md").write_text("\n".join(md) + "\n")
+    (OUT / "process.json").write_text(json.dumps(rows, indent=1))
+    plot(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
