@@ -23,7 +23,7 @@ from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
 from .scenario import Spec, load_spec
 from .store import dump
-from .world import spec_url
+from .agent import bus_url
 
 SUBSCRIBED = ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS")
 
@@ -67,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs-file")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lcm-url")
+    p.add_argument("--transport", default="lcm", choices=("lcm", "dds"), help="the robots' bus (default lcm)")
     p.add_argument("--run-dir", default=".")
     p.add_argument("--go-timeout", type=float, default=300.0)
     p.add_argument("--linger-s", type=float, default=0.0, help="keep answering this long after the last job")
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = load_spec(args.scenario) if args.scenario else seeded_spec(args)
     run_dir = Path(args.run_dir)
     ctl = JobController(spec.grid, spec.jobs)
-    bus = open_transport(spec_url(args.lcm_url))
+    bus = open_transport(bus_url(args.transport, args.lcm_url))
     for ch in SUBSCRIBED:
         bus.subscribe(ch)
     rt = Runtime("jobs", ControllerMachine(ctl), bus, Clock(), status_path=run_dir / "jobs.status.json",

@@ -139,7 +139,8 @@ class Launch:
                       "--config", sc, "--run-dir", rd] + ([] if self.cfg.fsync else ["--no-fsync"])
         for r in range(self.n):
             self._py(f"agent-{r}", "dirac.runtime.agent", "--id", str(r), *agent_args).start()
-        self._py("jobs", "dirac.runtime.jobs", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url).start()
+        self._py("jobs", "dirac.runtime.jobs", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url,
+                 "--transport", self.cfg.transport).start()
 
     def _wait_port(self, port: int, timeout_s: float = 20.0) -> None:
         end = time.monotonic() + timeout_s
