@@ -33,7 +33,13 @@ TARGETS = {30: 10.0, 100: 2.0}
 
 PING = textwrap.dedent("""
     import sys, time
+    import dirac_msgs as m
     from dirac.transport import open_transport
+
+    def msg(k):  # a real type: the transport drops unknown fingerprints
+        t = m.tick_t()
+        t.tick = k
+        return t.encode()
     role, n = sys.argv[1], int(sys.argv[2])
     bus = open_transport("udpm://239.255.76.67:7667?ttl=0")
     bus.subscribe("PONG" if role == "a" else "PING")
@@ -42,17 +48,17 @@ PING = textwrap.dedent("""
         end = time.monotonic() + 30
         while time.monotonic() < end:
             for r in bus.receive(0.5):
-                if r.data == b"stop":
+                if r.data == msg(-1):
                     sys.exit(0)
                 bus.publish("PONG", r.data)
     rtts = []
     for i in range(n):
         t0 = time.perf_counter()
-        bus.publish("PING", i.to_bytes(8, "little"))
-        got = bus.receive(1.0)
+        bus.publish("PING", msg(i))
+        got = bus.receive(0.5)
         if got:
             rtts.append(time.perf_counter() - t0)
-    bus.publish("PING", b"stop")
+    bus.publish("PING", msg(-1))
     print(sorted(rtts)[len(rtts) // 2] if rtts else "nan")
 """)
 
@@ -99,7 +105,7 @@ def row(n: int, time_limit: float, cores: int, profile: bool) -> dict:
     lat = np.diff(times)
     ticks = len(times) - 1
     span = (times[-1] - times[0]) / 1000 if ticks > 0 else float("nan")
-    cpu = sum(a["status"].get("cpu_s", 0.0) for a in run.agents.values())
+    cpu = sum(a["status"].get("cpu_run_s", a["status"].get("cpu_s", 0.0)) for a in run.agents.values())
     cpu_round_ms = 1000 * cpu / max(1, s["ticks"])
     floor = 4 * hop + cpu_round_ms / cores
     return {"robots": n, "ticks": ticks, "ticks_per_s": ticks / span if span > 0 else None,

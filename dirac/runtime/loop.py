@@ -88,6 +88,8 @@ class Runtime:
     def run(self, until: Callable[[], bool] = lambda: False, max_s: float | None = None) -> None:
         """Until a signal, ``until()`` or ``max_s`` seconds of wall time."""
         end = None if max_s is None else time.monotonic() + max_s
+        if not hasattr(self, "cpu0"):
+            self.cpu0 = sum(os.times()[:2])  # the machine's CPU from here (start-up excluded)
         fds = [self.bus.fileno()]
         if self.hal is not None and self.hal.fileno() is not None:
             fds.append(self.hal.fileno())
@@ -138,6 +140,7 @@ class Runtime:
         st = self.bus.stats
         return {"name": self.name, "pid": os.getpid(), "t_ms": round(self.clock.now(), 1),
                 "up_s": round(time.monotonic() - self.started, 2), "cpu_s": round(sum(os.times()[:2]), 3),
+                "cpu_run_s": round(sum(os.times()[:2]) - getattr(self, "cpu0", 0.0), 3),
                 "in": st.received, "out": st.published,
                 "dropped": dict(st.dropped), **vars(self.n), **self.describe()}
 
