@@ -15,7 +15,7 @@ export PIP_ROOT_USER_ACTION := ignore
 # the probe is missing. A probe is a command, or a shared library (lib*.so*) looked up
 # with ldconfig. Later needs go here (e.g. nft:nftables chromium:chromium).
 # The lcm wheel's lcm-gen and Python module link the system GLib.
-SYSTEM_DEPS := libglib-2.0.so.0:libglib2.0-0 javac:default-jdk-headless
+SYSTEM_DEPS := libglib-2.0.so.0:libglib2.0-0 javac:default-jdk-headless ip:iproute2 nft:nftables
 have = case "$(1)" in lib*.so*) PATH=$$PATH:/sbin:/usr/sbin ldconfig -p | grep -F "$(1) " >/dev/null;; \
          *) command -v "$(1)" >/dev/null;; esac
 
@@ -59,7 +59,9 @@ test: deps venv
 	@rc=0; $(VPY) -m pytest -q tests/ || rc=$$?; \
 	  if [ $$rc = 5 ]; then echo "make test: pytest collected no tests (exit 5)"; fi; exit $$rc
 
-demo: venv
+# The paper's experiment as real processes (needs root: a private network namespace,
+# iproute2 and nftables from deps). The planner-only demo: $(VENV)/bin/dirac demo --planner
+demo: deps venv
 	$(VENV)/bin/dirac demo
 
 bench: venv
