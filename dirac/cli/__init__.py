@@ -7,9 +7,9 @@ import sys
 
 from ..world.errors import MapFormatError
 from ..world.grid import CellError
-from . import demo, lifelong, mapf, sim
+from . import demo, lifelong, mapf, sim, spy
 
-COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "demo": demo}
+COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "demo": demo, "spy": spy}
 
 
 def build_parser() -> argparse.ArgumentParser:
