@@ -49,7 +49,7 @@ def collect(tr, n: int, timeout_s: float = 5.0):
 def wait_matched(pub, channels, n: int = 1, timeout_s: float = 5.0) -> None:
     end = time.monotonic() + timeout_s
     for ch in channels:
-        while pub.matched(ch) < n:
+        while pub.readers_matched(ch) < n:
             assert time.monotonic() < end, f"{ch}: no reader matched in {timeout_s} s"
             time.sleep(0.01)
 
@@ -140,15 +140,15 @@ def test_qos_table_in_docstring_is_the_profile():
 
 
 @pytest.mark.parametrize("url", ["dds://?domain=300", "dds://?domain=x", "dds://host", "dds://?colour=red",
-                                 "dds://?config=lan", "udpm://?domain=1"])
+                                 "dds://?config=lan", "dds://?late_ms=-1", "udpm://?domain=1"])
 def test_bad_urls(url):
     with pytest.raises(TransportError):
         dds.parse_url(url)
 
 
 def test_url_options():
-    assert dds.parse_url("dds://") == (0, "loopback")
-    assert dds.parse_url("dds://?domain=7&config=env") == (7, "env")
+    assert dds.parse_url("dds://") == (0, "loopback", 0)
+    assert dds.parse_url("dds://?domain=7&config=env&late_ms=500") == (7, "env", 500)
 
 
 # -- one process
@@ -234,6 +234,22 @@ def test_bad_input_is_counted_not_raised(pair):
         b.subscribe("not a channel!")
 
 
+@pytest.mark.parametrize("late_ms, pause_s, expected", [(0, 0.0, 0), (3000, 0.0, 1), (100, 0.4, 0)])
+def test_late_ms_delivers_recent_writes_to_late_readers(late_ms, pause_s, expected):
+    """Volatile by default (as LCM); with late_ms a reader matched after a write
+    gets it while it is younger than late_ms; best-effort kinds stay volatile."""
+    url = f"{URL}&late_ms={late_ms}"
+    with open_transport(url) as a, open_transport(url) as b:
+        tick, beat = wire.zone_channel(4, "GLOBAL_TICK"), wire.zone_channel(4, "HEARTBEAT")
+        a.publish(tick, synthetic("tick_t").encode())
+        a.publish(beat, synthetic("heartbeat_t").encode())
+        time.sleep(pause_s)
+        b.subscribe(tick)
+        b.subscribe(beat)
+        got = collect(b, 2, timeout_s=0.5)
+        assert [ch for ch, _ in got] == [tick] * expected
+
+
 def test_closed_transport():
     tr = open_transport(URL)
     tr.close()
@@ -251,6 +267,9 @@ url, n, channels = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 tr = open_transport(url)
 for ch in channels:
     tr.subscribe(ch)
+end = time.monotonic() + 10
+while not all(tr.writers_matched(ch) for ch in channels) and time.monotonic() < end:
+    time.sleep(0.01)  # the publisher's writers exist already: wait until each reader knows its writer
 print("ready", flush=True)
 got, end = [], time.monotonic() + 15
 while len(got) < n and time.monotonic() < end:
@@ -264,16 +283,19 @@ tr.close()
 def test_every_message_type_exact_between_two_processes():
     traffic = every_type_traffic()
     channels = sorted({ch for ch, _ in traffic})
+    pub = open_transport(URL)
+    for ch in channels:
+        pub.advertise(ch)
     peer = subprocess.Popen([sys.executable, "-c", PEER, URL, str(len(traffic)), *channels],
                             stdout=subprocess.PIPE, text=True)
     try:
         assert peer.stdout.readline().strip() == "ready"
-        with open_transport(URL) as pub:
-            wait_matched(pub, channels, timeout_s=10)
-            for ch, data in traffic:
-                pub.publish(ch, data)
-            out, _ = peer.communicate(timeout=20)
+        wait_matched(pub, channels, timeout_s=10)
+        for ch, data in traffic:
+            pub.publish(ch, data)
+        out, _ = peer.communicate(timeout=20)
     finally:
+        pub.close()
         if peer.poll() is None:
             peer.kill()
             peer.wait()

@@ -8,7 +8,7 @@ its LCM encoding, byte for byte. Names: ``DIRAC_Z4_DB_UPDATE`` is the topic
 channels outside the protocol (the sim HAL's ``DIRAC_HAL_CMD`` ...) travel as
 opaque bytes on ``rt/dirac/raw/<channel>``.
 
-URL: ``dds://?domain=N&config=loopback|env``. ``loopback`` (the default) is a
+URL: ``dds://?domain=N&config=loopback|env&late_ms=T``. ``loopback`` (the default) is a
 built-in configuration for one host: 127.0.0.1 only, no multicast, unicast
 discovery of peers on 127.0.0.1, participant index auto up to 120 (a fleet of
 100 processes plus world, controller, launcher). ``env`` leaves Cyclone to
@@ -16,7 +16,12 @@ discovery of peers on 127.0.0.1, participant index auto up to 120 (a fleet of
 
 QoS per message kind (the same on writers and readers; keyless topics, so a
 reader's depth is shared by all its writers: fan-in topics get deep ones).
-Durability is volatile everywhere, as with LCM: a late joiner asks (JOIN).
+Durability is volatile, as with LCM (a late joiner asks: JOIN), unless
+``late_ms`` > 0: then the reliable kinds are transient-local with a lifespan
+of T ms, so a reader that matches a writer up to T ms after a write (discovery
+at start-up, a zone entered) still gets it, and nothing older. Every process
+of a fleet must use the same setting (a transient-local reader does not match
+a volatile writer).
 
     kind                      reliability  depth  why
     GLOBAL_TICK               reliable         8  a lost tick stalls the round until a retransmit
@@ -51,10 +56,11 @@ raised): a publish whose payload is not a valid message of its channel
 (``publish_payload``) or whose channel no topic can carry (``publish_channel``),
 a sample that does not map back to a valid LCM message (``payload``).
 
-Discovery takes a moment (milliseconds on loopback): what a new writer sends
-before a reader has matched it is not delivered to that reader. ``advertise``
-creates writers ahead of time and ``matched`` tells how many readers a
-channel's writer has.
+Discovery takes a moment (milliseconds on loopback, longer with many
+processes starting at once): what a writer sends before the reader has matched
+it (both ways: ``readers_matched`` on the writer's side, ``writers_matched`` on
+the reader's) is not delivered to that reader, as a datagram sent before an
+LCM subscription is not. ``advertise`` creates a writer ahead of time.
 """
 
 from __future__ import annotations
@@ -110,27 +116,37 @@ _domains: dict[int, tuple[str, Domain | None]] = {}  # one Domain per id and pro
 _domains_lock = threading.Lock()
 
 
-def qos(kind: str) -> Qos:
+def qos(kind: str, late_ms: int = 0) -> Qos:
+    """The kind's QoS; ``late_ms`` > 0 makes the reliable kinds transient-local with
+    that lifespan: a reader matched up to ``late_ms`` after a write still gets it."""
     reliable, depth = PROFILE[kind]
-    rel = Policy.Reliability.Reliable(duration(milliseconds=100)) if reliable else Policy.Reliability.BestEffort
-    return Qos(rel, Policy.History.KeepLast(depth), Policy.Durability.Volatile)
+    if not reliable:
+        return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(depth), Policy.Durability.Volatile)
+    policies = [Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(depth)]
+    if late_ms <= 0:
+        return Qos(*policies, Policy.Durability.Volatile)
+    return Qos(*policies, Policy.Durability.TransientLocal, Policy.Lifespan(duration(milliseconds=late_ms)),
+               Policy.DurabilityService(cleanup_delay=0, history=Policy.History.KeepLast(depth),
+                                        max_samples=-1, max_instances=-1, max_samples_per_instance=-1))
 
 
-def parse_url(url: str) -> tuple[int, str]:
-    """'dds://?domain=3' -> (3, 'loopback')."""
+def parse_url(url: str) -> tuple[int, str, int]:
+    """'dds://?domain=3' -> (3, 'loopback', 0): domain, config, late_ms."""
     parts = urlsplit(url)
     if parts.scheme != "dds" or parts.netloc or parts.path not in ("", "/"):
         raise TransportError(f"bad DDS URL {url!r} (expected dds://?domain=N&config=loopback|env)")
     opts = dict(parse_qsl(parts.query, keep_blank_values=True))
-    unknown = set(opts) - {"domain", "config"}
+    unknown = set(opts) - {"domain", "config", "late_ms"}
     if unknown:
         raise TransportError(f"{url!r}: unknown option(s) {', '.join(sorted(unknown))}")
-    domain, config = opts.get("domain", "0"), opts.get("config", "loopback")
+    domain, config, late = opts.get("domain", "0"), opts.get("config", "loopback"), opts.get("late_ms", "0")
     if not domain.isdigit() or not 0 <= int(domain) <= 232:
         raise TransportError(f"{url!r}: domain must be 0..232")
     if config not in ("loopback", "env"):
         raise TransportError(f"{url!r}: config must be loopback or env")
-    return int(domain), config
+    if not late.isdigit():
+        raise TransportError(f"{url!r}: late_ms must be a whole number of milliseconds")
+    return int(domain), config, int(late)
 
 
 def _domain(domain_id: int, config: str) -> None:
@@ -148,7 +164,7 @@ class DdsTransport(Transport):
 
     def __init__(self, url: str = "dds://") -> None:
         super().__init__(url)
-        domain_id, config = parse_url(url)
+        domain_id, config, self._late_ms = parse_url(url)
         _domain(domain_id, config)
         self._dp = DomainParticipant(domain_id)
         self._topics: dict[str, Topic] = {}
@@ -185,23 +201,30 @@ class DdsTransport(Transport):
         """Create the channel's writer now, so that discovery is done by the first publish."""
         self._writer(channel)
 
-    def matched(self, channel: str) -> int:
+    def readers_matched(self, channel: str) -> int:
         """How many readers (anywhere, this process included) the channel's writer has matched."""
         writer, _ = self._writer(channel)
         return writer.get_publication_matched_status().current_count
+
+    def writers_matched(self, channel: str) -> int:
+        """How many writers the channel's reader has matched (0 when not subscribed). A
+        sample reaches a reader only once *both* sides have matched (discovery is
+        not symmetric in time)."""
+        hit = self._readers.get(channel)
+        return hit[0].get_subscription_matched_status().current_count if hit else 0
 
     def _writer(self, channel: str) -> tuple[DataWriter, Route]:
         hit = self._writers.get(channel)
         if hit is None:
             self._check_open()
             r = route(channel)
-            hit = self._writers[channel] = (DataWriter(self._dp, self._topic(r), qos(r.kind)), r)
+            hit = self._writers[channel] = (DataWriter(self._dp, self._topic(r), qos(r.kind, self._late_ms)), r)
         return hit
 
     def _topic(self, r: Route) -> Topic:
         top = self._topics.get(r.topic)
         if top is None:
-            top = self._topics[r.topic] = Topic(self._dp, r.topic, r.idl, qos=qos(r.kind))
+            top = self._topics[r.topic] = Topic(self._dp, r.topic, r.idl, qos=qos(r.kind, self._late_ms))
         return top
 
     # -- subscribing
@@ -213,7 +236,7 @@ class DdsTransport(Transport):
             r = route(channel)
         except MappingError as e:
             raise TransportError(str(e)) from None
-        reader = DataReader(self._dp, self._topic(r), qos(r.kind))
+        reader = DataReader(self._dp, self._topic(r), qos(r.kind, self._late_ms))
         cond = ReadCondition(reader, _ANY)
         with self._lock:
             self._readers[channel] = (reader, cond, r)
