@@ -244,13 +244,17 @@ class DdsTransport(Transport):
 
     def unsubscribe(self, channel: str) -> None:
         with self._lock:
-            hit = self._readers.pop(channel, None)
-            if hit is None:
-                return
-            reader, cond, _ = hit
-            self._ws.detach(cond)
-            cond.__del__()  # delete now (the thread may not touch it again: it holds the lock to)
-            reader.__del__()
+            self._drop_reader(channel)
+
+    def _drop_reader(self, channel: str) -> None:
+        """Delete the channel's reader now (with the lock held: the thread no longer sees it)."""
+        hit = self._readers.pop(channel, None)
+        if hit is None:
+            return
+        reader, cond, _ = hit
+        self._ws.detach(cond)
+        cond.__del__()
+        reader.__del__()
 
     # -- receiving
     def fileno(self) -> int:
@@ -272,12 +276,16 @@ class DdsTransport(Transport):
 
     def _pump(self) -> None:
         while not self._closed:
-            self._ws.wait(duration(milliseconds=500))
-            if self._closed:
-                return
-            self._wake.set(False)
-            with self._lock:
-                n = sum(self._take(channel, reader, cond, r) for channel, (reader, cond, r) in self._readers.items())
+            try:
+                self._ws.wait(duration(milliseconds=500))
+                if self._closed:
+                    return
+                self._wake.set(False)
+                with self._lock:
+                    n = sum(self._take(ch, reader, cond, r) for ch, (reader, cond, r) in self._readers.items())
+            except Exception:  # a DDS call failing must not silently end the reception
+                self.stats.dropped["dds_error"] += 1
+                continue
             if n:
                 try:
                     os.write(self._wfd, b"x")
@@ -325,12 +333,15 @@ class DdsTransport(Transport):
         self._wake.set(True)
         self._thread.join(timeout=5)
         with self._lock:
-            self._readers.clear()
+            for channel in list(self._readers):
+                self._drop_reader(channel)
+            entities = [w for w, _ in self._writers.values()] + list(self._topics.values())
             self._writers.clear()
             self._topics.clear()
             self._queue.clear()
         self._ws.detach(self._wake)
-        self._dp.__del__()  # deletes every reader, writer, topic, condition and the waitset with it
+        for e in (*entities, self._wake, self._ws, self._dp):  # children first, now rather than at GC
+            e.__del__()
         os.close(self._rfd)
         os.close(self._wfd)
 
