@@ -33,13 +33,24 @@ BIN = spy.lcm_prefix() / "bin"  # the real binaries, not the venv's wrappers
 BY_FINGERPRINT = {getattr(dirac_msgs, n)._get_packed_fingerprint(): getattr(dirac_msgs, n)
                   for n in dir(dirac_msgs) if n.endswith("_t")}
 
+PROBE = "DIRAC_SPY_PROBE"
+# Probes before the traffic (until the logger has one: it is listening) and after
+# it (lcm-logger flushes when an event comes in: the probes push the last ones out).
 PUBLISH = r"""
-import sys, time, lcm
+import select, sys, time, lcm
 bus = lcm.LCM(sys.argv[1])
+
+def probe_until_told():
+    while not select.select([sys.stdin], [], [], 0.1)[0]:
+        bus.publish("%s", b"probe")
+    sys.stdin.readline()
+
+probe_until_told()
 for ev in lcm.EventLog(sys.argv[2], "r"):
     bus.publish(ev.channel, ev.data)
     time.sleep(0.002)
-"""
+probe_until_told()
+""" % PROBE
 SUBSCRIBE = r"""
 import sys, time, lcm
 bus, got = lcm.LCM(sys.argv[1]), []
@@ -100,6 +111,24 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGINT) -> None:
             proc.wait()
 
 
+def logged(log: Path) -> list[tuple[str, bytes]]:
+    try:
+        return [(ev.channel, ev.data) for ev in lcm.EventLog(str(log), "r")]
+    except Exception:  # not created yet, or an event half flushed
+        return []
+
+
+def wait_logged(log: Path, done, logger: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not done(logged(log)):
+        assert time.monotonic() < end and logger.poll() is None, "lcm-logger did not record in time"
+        time.sleep(0.05)
+
+
+def real_events(log: Path) -> list[tuple[str, bytes]]:
+    return [e for e in logged(log) if e[0] != PROBE]
+
+
 @pytest.fixture(scope="module")
 def recorded(netns, tmp_path_factory):
     """(traffic sent, the lcm-logger log of it)."""
@@ -112,15 +141,16 @@ def recorded(netns, tmp_path_factory):
     log = d / "run.log"
     logger = subprocess.Popen(ns_exec(netns, str(BIN / "lcm-logger"), "-q", "-f", f"--lcm-url={URL}", str(log)),
                               start_new_session=True)
+    pub = subprocess.Popen(ns_exec(netns, sys.executable, "-c", PUBLISH, URL, str(d / "sent.log")),
+                           stdin=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        end = time.monotonic() + 10
-        while not log.exists():
-            assert time.monotonic() < end and logger.poll() is None, "lcm-logger did not start"
-            time.sleep(0.05)
-        time.sleep(0.3)  # its subscription is made before the file is opened; margin for the first flush
-        subprocess.run(ns_exec(netns, sys.executable, "-c", PUBLISH, URL, str(d / "sent.log")), check=True, timeout=30)
-        time.sleep(0.3)  # received and flushed (every 100 ms)
+        wait_logged(log, lambda evs: evs, logger)  # a probe in the log: the logger is listening
+        pub.stdin.write("go\n")
+        pub.stdin.flush()
+        wait_logged(log, lambda evs: len([e for e in evs if e[0] != PROBE]) >= len(traffic), logger)
+        pub.communicate("stop\n", timeout=10)
     finally:
+        stop(pub, signal.SIGKILL)
         stop(logger)
     return traffic, log
 
@@ -128,7 +158,7 @@ def recorded(netns, tmp_path_factory):
 @pytest.mark.processes
 def test_logger_records_every_message(recorded):
     traffic, log = recorded
-    assert [(ev.channel, ev.data) for ev in lcm.EventLog(str(log), "r")] == list(traffic)
+    assert real_events(log) == list(traffic)
 
 
 def python_fields(msg):
@@ -159,6 +189,9 @@ def test_java_classes_decode_every_logged_event(recorded, tmp_path):
     out = subprocess.run(["java", "-cp", os.pathsep.join([str(tmp_path), cp]), "DecodeLog", str(log), str(jar)],
                          check=True, timeout=60, capture_output=True, text=True).stdout
     decoded = [json.loads(line) for line in out.splitlines()]
+    probes = [ev for ev in decoded if ev["channel"] == PROBE]
+    assert probes and all(ev["type"] is None for ev in probes)  # not a DiRAC message: recognised as none
+    decoded = [ev for ev in decoded if ev["channel"] != PROBE]
     assert len(decoded) == len(traffic)
     for (ch, data), ev in zip(traffic, decoded):
         cls = BY_FINGERPRINT[data[:8]]
@@ -170,7 +203,7 @@ def test_java_classes_decode_every_logged_event(recorded, tmp_path):
 @pytest.mark.processes
 def test_logplayer_replays_the_recorded_run(recorded, netns):
     traffic, log = recorded
-    events = [(ev.channel, ev.data) for ev in lcm.EventLog(str(log), "r")]
+    events = logged(log)  # probes included: the player replays everything
     sub = subprocess.Popen(ns_exec(netns, sys.executable, "-c", SUBSCRIBE, URL, str(len(events))),
                            stdout=subprocess.PIPE, text=True, start_new_session=True)
     try:

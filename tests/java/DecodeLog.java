@@ -31,8 +31,9 @@ public class DecodeLog {
             } catch (EOFException end) {
                 break;
             }
-            long fp = new DataInputStream(new ByteArrayInputStream(ev.data)).readLong();
-            Class<?> c = byFingerprint.get(fp);
+            Class<?> c = null;
+            if (ev.data.length >= 8)
+                c = byFingerprint.get(new DataInputStream(new ByteArrayInputStream(ev.data)).readLong());
             String head = "{\"channel\":" + str(ev.channel) + ",\"type\":";
             if (c == null) {
                 out.println(head + "null}");
