@@ -49,7 +49,8 @@ a volatile writer).
     DIRAC_SUPER_VOTE          reliable       256  fan-in of votes
     RAW                       reliable       256  HAL commands and feedback: a lost command stalls a step
 
-Cyclone has no descriptor to ``select`` on: a reader thread waits on a
+Samples are packed and unpacked by ``dds_cdr`` (the same bytes as
+cyclonedds' serializer, a few times faster). Cyclone has no descriptor to ``select`` on: a reader thread waits on a
 WaitSet, converts what arrives and queues it, and writes a byte to a
 self-pipe whose read end is :meth:`fileno`. Dropped and counted (never
 raised): a publish whose payload is not a valid message of its channel
@@ -72,7 +73,7 @@ from collections import deque
 from typing import ClassVar
 from urllib.parse import parse_qsl, urlsplit
 
-from cyclonedds._clayer import ddspy_take
+from cyclonedds._clayer import ddspy_take, ddspy_write
 from cyclonedds.core import GuardCondition, Qos, ReadCondition, SampleState, ViewState, InstanceState, Policy, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
@@ -82,6 +83,7 @@ from cyclonedds.util import duration
 
 from ..protocol.wire import DecodeError
 from .base import Received, Transport, TransportError
+from .dds_cdr import from_cdr, to_cdr
 from .dds_types import MappingError, Route, channel_of, route
 
 # kind -> (reliable, depth): the table of the module docstring (a test compares them)
@@ -190,11 +192,13 @@ class DdsTransport(Transport):
             self._drop("publish_channel")
             return
         try:
-            sample = r.to_sample(data)
+            cdr = to_cdr(r, data)
         except (DecodeError, MappingError):
             self._drop("publish_payload")
             return
-        writer.write(sample)
+        if ddspy_write(writer._ref, cdr) < 0:  # the CDR made here: see dds_cdr
+            self._drop("publish_error")
+            return
         self.stats.published += 1
 
     def advertise(self, channel: str) -> None:
@@ -305,7 +309,7 @@ class DdsTransport(Transport):
                 if not info.valid_data:
                     continue  # a writer went away: no payload
                 try:
-                    payload = r.to_bytes(r.idl.deserialize(data))
+                    payload = from_cdr(r, data)
                 except Exception:  # a CDR body that is not of this type, or maps back to no LCM message
                     self.stats.dropped["payload"] += 1
                     continue
