@@ -196,6 +196,16 @@ def test_subscribe_and_unsubscribe_are_honoured(pair):
     assert collect(b, 2, timeout_s=1.0) == [(state, s_data)]
 
 
+def test_own_messages_come_back_as_over_lcm(pair):
+    """udpm and memq deliver a publisher's own messages to its subscriptions: so does DDS
+    (a leader is a member of its zone too)."""
+    a, _ = pair
+    ch, data = wire.zone_channel(2, "GLOBAL_TICK"), synthetic("tick_t").encode()
+    a.subscribe(ch)
+    a.publish(ch, data)
+    assert collect(a, 1) == [(ch, data)]
+
+
 def test_fileno_is_readable_when_something_is_waiting(pair):
     a, b = pair
     ch = "DIRAC_JOBS"
