@@ -7,9 +7,9 @@ import sys
 
 from ..world.errors import MapFormatError
 from ..world.grid import CellError
-from . import demo, launch, lifelong, mapf, sim
+from . import demo, launch, lifelong, mapf, sim, spy
 
-COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "launch": launch, "demo": demo}
+COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "launch": launch, "demo": demo, "spy": spy}
 
 
 def build_parser() -> argparse.ArgumentParser:
