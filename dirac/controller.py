@@ -160,19 +160,31 @@ class _State:
         )
 
 
+START_TICK = 5  # the round jobs released at 0 ms enter at: past the elections and first rounds
+
+
+def release_tick(release_ms: float, step_ms: float) -> int:
+    """The round a job released at ``release_ms`` enters its zone's state at.
+    The fleet's rounds follow its robots' steps and start after elections,
+    so round START_TICK + release_ms / step_ms comes after the release:
+    the job is at its leader by then, and its entry does not depend on timing."""
+    return START_TICK + int(release_ms // step_ms)
+
+
 class JobController:
     """Publishes jobs until a leader holds them and records their fate."""
 
     NODE = -1  # its node id on the network
 
     def __init__(self, grid: Grid, jobs: Sequence[JobSpec], retransmit_ms: float = 200.0,
-                 poll_ms: float = 500.0):
+                 poll_ms: float = 500.0, step_ms: float = 100.0):
         if not (math.isfinite(retransmit_ms) and retransmit_ms > 0):
             raise ValueError(f"retransmit_ms must be a positive number, got {retransmit_ms}")
         if not poll_ms > 0:  # math.inf: never poll
             raise ValueError(f"poll_ms must be a positive number, got {poll_ms}")
         self.grid = grid
         self.retransmit_ms = float(retransmit_ms)
+        self.step_ms = float(step_ms)
         # a held job not yet done is published again this often: its leader
         # answers with the completion if the confirmation was lost
         self.poll_ms = float(poll_ms)
@@ -244,6 +256,7 @@ class JobController:
         msg.priority = s.job.priority
         msg.attempt = s.attempts
         msg.held = m.job_t.ASSIGNED if s.assignments else m.job_t.ACCEPTED if s.held else m.job_t.NEW
+        msg.release_tick = release_tick(s.job.release_ms, self.step_ms)
         s.attempts += 1
         s.last_sent_ms = now
         return publish(JOBS, msg)

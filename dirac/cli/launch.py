@@ -36,10 +36,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--png", metavar="FILE", help="a picture of the run (map, zones, leaders, paths)")
 
 
+# Round timeouts for a fleet of processes sharing a few cores: a process may
+# wait its turn for hundreds of ms, and a timeout that fires makes a decision
+# depend on timing. Only their firing changes a decision, so with these the
+# run is still comparable with `dirac sim` (which uses the defaults).
+PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0}
+
+
 def spec_of(args: argparse.Namespace) -> Spec:
     sc = sim.scenario(args, args.seed)
     return Spec(map=args.map, zones=args.zones, overlap=args.overlap, starts=list(sc.starts), jobs=list(sc.jobs),
-                seed=args.seed, step_ms=sc.step_ms, balance=sc.balance, max_ticks=sc.max_ticks).resolve()
+                seed=args.seed, step_ms=sc.step_ms, balance=sc.balance, max_ticks=sc.max_ticks,
+                protocol=dict(PROCESS_TIMEOUTS)).resolve()
 
 
 def launch(args: argparse.Namespace, progress=None) -> dict:

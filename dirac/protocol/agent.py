@@ -78,7 +78,7 @@ class Agent(Work):
         self.joining: set[int] = set()  # zones not yet answering our join
         self.last_sent: dict[int, float] = {}  # zone -> when we last sent it our state
         self.next_join = float("inf")
-        self.stats = {"moves": 0, "waits": 0, "failed": 0, "stale": 0, "skipped": 0, "jobs": 0}
+        self.stats = {"moves": 0, "waits": 0, "failed": 0, "stale": 0, "skipped": 0, "jobs": 0, "quiet_acts": 0}
         self._reset_round()
         if disk is not None:
             self.committed, self.finished = disk.committed, set(disk.finished)
@@ -248,9 +248,11 @@ class Agent(Work):
     def _maybe_act(self, now: float) -> list[Output]:
         if self.moving is not None or not self.sent or any(z not in self.snaps for z in self.sent):
             return []
-        waited = self.first_tick_at is not None and now >= self._act_at()
-        if not waited and any(z not in self.sent for z in self.memberships()):
+        missing = any(z not in self.sent for z in self.memberships())
+        if missing and not (self.first_tick_at is not None and now >= self._act_at()):
             return []
+        if missing:  # without a quiet zone's tick: timing decided it
+            self.stats["quiet_acts"] += 1
         return self._act()
 
     def _act(self) -> list[Output]:

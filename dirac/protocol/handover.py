@@ -44,7 +44,7 @@ class Handover:
         """Retired leaders let go; a pending leader takes over once the zone
         decided the round before its own first; followed renamings forgotten."""
         for z in [z for z, ldr in self.leading.items() if ldr.retired]:
-            ldr = self.leading.pop(z)
+            ldr = self._let_go(z)
             ldr.stop()
             if ldr.snapshot is not None and ldr.snapshot.zone == z:
                 self.handover[z] = (ldr.snapshot, now + self.cfg.handover_ms)

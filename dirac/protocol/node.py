@@ -32,6 +32,7 @@ from .superleader import FIRST_TERM, TERM_SHIFT, VACANT, SuperLeader
 from .voter import Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
+TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs")
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
 LEADER_GLOBAL = ("DIRAC_JOBS", "DIRAC_LEASE")
 SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_JOBS")
@@ -66,6 +67,7 @@ class Node(Handover):
         self.leading: dict[int, ZoneLeader] = {}
         self.outgoing: dict[int, tuple[int, int, int]] = {}  # zone -> (renamed leader, its term, hand-over round)
         self.pending: dict[int, m.leader_assignment_t] = {}  # zone -> our naming, to take over at its round
+        self.timed = dict.fromkeys(TIMING, 0)  # the counters of zones it led (timing())
         self.agent.outgoing = self.outgoing  # (the agent follows an outgoing leader for the rounds before it)
         self.voter = Voter(robot, roster, config, now, stable.get("vote"))
         self.stable = self.voter.stable()  # as last written to stable storage
@@ -216,7 +218,7 @@ class Node(Handover):
         if self._defer(a):
             return []
         self.outgoing.pop(a.zone, None)
-        old = self.leading.pop(a.zone, None)
+        old = self._let_go(a.zone)
         if old is not None:
             old.stop()
             if old.snapshot is not None and old.snapshot.zone == a.zone:
@@ -322,6 +324,32 @@ class Node(Handover):
                 or bool(self.handover) and tuple(self.handover) != k[4])
 
     # ----------------------------------------------------------- status
+    def timing(self) -> dict[str, int]:
+        """What timing decided in this robot's run: timeouts that fired and
+        messages that came after their round. All zero: no decision of its
+        roles depended on timing (the same run on any clock)."""
+        t = dict(self.timed)
+        a = self.agent.stats
+        t["quiet_acts"] += a["quiet_acts"]
+        t["skipped_rounds"] += a["skipped"]
+        for ldr in self.leading.values():
+            self._add_timing(t, ldr)
+        return t
+
+    @staticmethod
+    def _add_timing(t: dict[str, int], ldr: ZoneLeader) -> None:
+        t["absent_states"] += ldr.stats["absent"]
+        t["exec_timeouts"] += ldr.stats["timeouts"]
+        t["late_mandates"] += ldr.jobs.late_mandates
+        t["late_jobs"] += ldr.jobs.late_jobs
+
+    def _let_go(self, zone: int) -> ZoneLeader | None:
+        """Stop leading ``zone`` (its counters kept)."""
+        ldr = self.leading.pop(zone, None)
+        if ldr is not None:
+            self._add_timing(self.timed, ldr)
+        return ldr
+
     def status(self) -> dict:
         a = self.agent
         return {

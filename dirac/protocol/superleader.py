@@ -41,6 +41,7 @@ from .wire import zone_channel
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
 TERM_SHIFT = 24  # a zone leader's term is super_term << TERM_SHIFT | n
+STARTUP_WAIT_MS = 3000.0  # ... but no longer than this past its grace (a robot may be down)
 STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
 
@@ -227,6 +228,9 @@ class SuperLeader(Epochs):
 
     def _elect(self, now: float) -> list[Output]:
         out: list[Output] = []
+        if self.term == FIRST_TERM and not self.named and len(self.reporters) < self.roster \
+                and now < self.grace_until + STARTUP_WAIT_MS:
+            return out  # the fleet's first naming waits for every robot's report: the same whatever the timing
         fresh = 2 * self.cfg.report_ms
         for z in range(len(self.layout)):
             cur = self.leaders.get(z)

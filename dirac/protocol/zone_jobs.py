@@ -49,6 +49,7 @@ class ZoneJobs:
         self.verified: set[int] = set()
         self.rounds = 0
         self.late_mandates = 0
+        self.late_jobs = 0  # jobs taken in after their release round (came late: timing mattered)
 
     # ----------------------------------------------------------- heard
     def new_round(self) -> None:
@@ -101,10 +102,12 @@ class ZoneJobs:
         for each open job. Publishes the new assignments."""
         self.confirm = z.settle_reports(self.reports, tick)
         z.drop_ended(listed, tick, lambda c: self.layout.in_band(self.zone, c), self.cfg.job_lease)
-        self.to_ack = z.hold(self.new_jobs, self.zone, self.term, tick)
-        self.verified.update(self.new_jobs)
+        due = {j: job for j, job in self.new_jobs.items() if job.release_tick <= tick}  # the others wait
+        self.late_jobs += sum(1 for job in due.values() if job.release_tick < tick)
+        self.to_ack = z.hold(due, self.zone, self.term, tick)
+        self.verified.update(due)
         z.adopt(listed, self.zone, self.term, tick)
-        self.new_jobs = {}
+        self.new_jobs = {j: job for j, job in self.new_jobs.items() if j not in due}
         self.rounds += 1
         if self.rounds % VERIFY_ROUNDS == 0:
             self._drop_unverified(z)

@@ -119,7 +119,7 @@ def _describe(node: Node, hal) -> dict:
 
 def report(node: Node, rt: Runtime) -> dict:
     leading = {z: (ldr.snapshot, dict(ldr.jobs.new_jobs)) for z, ldr in node.leading.items()}
-    return {"robot": node.robot, "latest": dict(node.agent.latest), "leading": leading,
+    return {"robot": node.robot, "latest": dict(node.agent.latest), "leading": leading, "timing": node.timing(),
             "stats": rt.bus.stats.as_dict(), "status": rt.status()}
 
 

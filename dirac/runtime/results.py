@@ -25,7 +25,8 @@ def _load(path: Path):
 def _node(rep: dict) -> SimpleNamespace:
     leading = {z: SimpleNamespace(snapshot=s, jobs=SimpleNamespace(new_jobs=nj))
                for z, (s, nj) in rep["leading"].items()}
-    return SimpleNamespace(agent=SimpleNamespace(latest=rep["latest"]), leading=leading)
+    timing = rep.get("timing", {})
+    return SimpleNamespace(agent=SimpleNamespace(latest=rep["latest"]), leading=leading, timing=lambda: timing)
 
 
 class ProcessRun:

@@ -21,6 +21,7 @@ from hal.sim import CMD_CHANNEL, feedback_channel
 from sim_backend.world import Feedback, World
 
 from ..protocol.io import Publish
+from ..sim.fleet import follow_timeout_ms
 from ..protocol.wire import DecodeError, decode, zone_channel
 from ..transport import open_transport
 from .clock import Clock, mark_ready, wait_go
@@ -155,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = load_spec(args.scenario, map_override=args.map)
     run_dir = Path(args.run_dir)
     world = World(spec.grid, dict(enumerate(spec.starts)), step_ms=spec.step_ms,
-                  follow_timeout_ms=4 * spec.step_ms)
+                  follow_timeout_ms=follow_timeout_ms(spec.protocol_config(), spec.step_ms))
     server = WorldServer(world, len(spec.layout))
     server._last_poll = []
     bus = open_transport(spec_url(args.lcm_url))

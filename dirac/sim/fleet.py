@@ -101,7 +101,7 @@ class FleetSim(FaultDriver):
         self.distances = Distances(sc.grid)
         self.cost = path_cost(self.distances)
         self.shared = ZonePlanner(sc.grid, sc.layout, sc.planner, self.distances, cache=4096) if sc.share else None
-        self.controller = JobController(sc.grid, sc.jobs)
+        self.controller = JobController(sc.grid, sc.jobs, step_ms=sc.step_ms)
         self.now = 0.0
         self.seq = 0
         self.events: list = []  # (time, seq, dst, channel, data, msg)

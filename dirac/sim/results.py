@@ -52,6 +52,7 @@ class SimResult:
             "shortcuts": ("decode once per publication (and once for byte-identical re-sends), one shared planner, "
                           "re-announced leader assignments a robot already holds not queued, a lease handed only to the "
                           "leader it names") if sc.share else "none",
+            "timing": timing(sim),
             "digest": digest,
         }
         return cls(summary, sim.fault_log)
@@ -61,6 +62,16 @@ class SimResult:
         s = self.summary
         return {k: s[k] for k in ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits",
                                   "two_supers_in_a_term") if s[k]}
+
+
+def timing(sim: "FleetSim") -> dict[str, int]:
+    """What timing decided in the run, over the live robots (``Node.timing``):
+    all zero, and the run is the same on any clock and across processes."""
+    out: dict[str, int] = {}
+    for r in sorted(sim.nodes):
+        for k, v in sim.nodes[r].timing().items():
+            out[k] = out.get(k, 0) + v
+    return out
 
 
 def run_digest(world_digest: str, done: Iterable[tuple[int, int, int]]) -> str:
