@@ -69,10 +69,25 @@ def test_names_the_reporter_closest_to_the_centroid_after_its_grace():
     t = sl.grace_until
     for robot, d in ((3, 50), (5, 8), (4, 8)):
         sl.on_report(report(robot, 4, d, t), t)
-    named = {a.zone: a for a in msgs(sl.on_timer(t), "DIRAC_LEADER")}
+    assert msgs(sl.on_timer(t), "DIRAC_LEADER") == []  # the first naming waits for every robot's report
+    for robot in (1, 2):  # (robots 1 and 2 stand in zone 0)
+        sl.on_report(report(robot, 0, 99, t), t)
+    named = {a.zone: a for a in msgs(sl.on_timer(t + CFG.heartbeat_ms), "DIRAC_LEADER")}
     assert named[4].leader_id == 4  # tie on distance: the lower id
     assert named[4].leader_term >> 24 == 1  # term: the super-leader's, then a sequence
-    assert sorted(named) == list(range(9)) and all(named[z].leader_id == VACANT for z in named if z != 4)
+    assert sorted(named) == list(range(9)) and named[0].leader_id == 1
+    assert all(named[z].leader_id == VACANT for z in named if z not in (0, 4))
+
+
+def test_the_first_naming_waits_for_every_robot_no_longer_than_its_bound():
+    from dirac.protocol.superleader import STARTUP_WAIT_MS
+    sl = SuperLeader(0, 1, 5, LAYOUT, CFG, 0.0)
+    t = sl.grace_until
+    for robot, d in ((3, 50), (5, 8), (4, 8)):  # robots 1 and 2 never report (down)
+        sl.on_report(report(robot, 4, d, t + STARTUP_WAIT_MS - 100), t + STARTUP_WAIT_MS - 100)
+    assert msgs(sl.on_timer(t + STARTUP_WAIT_MS - 1), "DIRAC_LEADER") == []
+    named = {a.zone: a for a in msgs(sl.on_timer(t + STARTUP_WAIT_MS + CFG.heartbeat_ms), "DIRAC_LEADER")}
+    assert named[4].leader_id == 4
 
 
 def test_lease_only_with_a_majority_of_distinct_robots():

@@ -66,6 +66,8 @@ class Agent(Work):
         self.route: tuple[Cell, ...] = ()
         self.reporting: int | None = None  # job reached, awaiting its zone's confirmation
         self.finished: set[int] = set()  # migrations carried out (their assignment may linger a round)
+        self.completed: dict[int, int] = {}  # jobs it completed, confirmed -> zone (the latest COMPLETED_KEPT)
+        self.rereport: dict[int, int] = {}  # zone -> a job it completed that the zone holds for nobody
         self.leaving: dict[int, int] = {}  # zone left -> its rounds since
         self.committed = -1  # last tick executed
         self.moving: Move | None = None
@@ -203,6 +205,8 @@ class Agent(Work):
         """The job reached, to its zone, until the zone's snapshot confirms it."""
         if self.reporting is not None and self.layout.owner(self.goal) == t.zone:
             s.reached_job = self.reporting
+        elif t.zone in self.rereport:  # done and confirmed under a zone state since lost
+            s.reached_job = self.rereport[t.zone]
         return s
 
     def _state(self, zone: int, tick: int, term: int) -> m.agent_state_t:

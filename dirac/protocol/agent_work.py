@@ -20,6 +20,8 @@ if TYPE_CHECKING:
     from .agent import Agent
 
 S = m.agent_state_t
+NO_HOLDER = -1  # (zone_state.NO_HOLDER) a job a zone holds for nobody: a lost state may have it
+COMPLETED_KEPT = 32  # confirmed jobs a robot remembers, to report again to a zone that lost them
 
 
 class Work:
@@ -46,18 +48,35 @@ class Work:
             self.finished.add(self.job_id)
             self._idle()
 
+    def _completed(self: Agent, job: int, zone: int) -> None:
+        self.completed[job] = zone
+        if len(self.completed) > COMPLETED_KEPT:
+            del self.completed[next(iter(self.completed))]
+
+    def _recheck(self: Agent, s: m.zone_snapshot_t) -> None:
+        """A zone whose state was lost since (its leader cut off with it, say)
+        holds a job we completed for nobody: we report it done again, or it
+        would be given out and done twice."""
+        if s.zone in self.rereport and self.rereport[s.zone] in s.done_jobs:
+            del self.rereport[s.zone]
+        for a in s.assignments:
+            if a.robot_id == NO_HOLDER and self.completed.get(a.job_id) == s.zone:
+                self.rereport[s.zone] = a.job_id
+
     def _idle(self: Agent) -> None:
         self.goal, self.job_id, self.job_priority, self.status = NO_GOAL, -1, 0, S.IDLE
         self.reporting, self.best, self.waiting, self.route = None, 1 << 30, 0, ()
 
     def _take_assignments(self: Agent, snaps: list[m.zone_snapshot_t]) -> None:
         for s in snaps:
+            self._recheck(s)
             mine = [a for a in s.assignments if a.robot_id == self.robot]
             if self.job_id >= 0 and self.layout.owner(self.goal) == s.zone:
                 held = any(a.job_id == self.job_id for a in mine)
                 if not held:  # confirmed done, or taken from us while we were away
                     if self.job_id in s.done_jobs:
                         self.stats["jobs"] += 1
+                        self._completed(self.job_id, s.zone)
                     self._idle()
             if self.status != S.IDLE:
                 continue

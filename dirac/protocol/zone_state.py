@@ -79,7 +79,8 @@ class ZoneState:
         done = []
         for job_id, robot in sorted(reports.items()):
             a = self.assigned.get(job_id)
-            if a is not None and a.robot_id == robot and job_id >= 0:
+            # (held for nobody: a state this zone lost gave it to the robot that reports it done)
+            if a is not None and a.robot_id in (robot, NO_HOLDER) and job_id >= 0:
                 self.done[job_id] = (robot, tick)
                 del self.assigned[job_id]
                 self.pool.pop(job_id, None)

@@ -30,8 +30,6 @@ a volatile writer).
     STATE_ACK                 reliable       256  the leader waits for every ack; fan-in
     TICK_ACK                  reliable       256  the next round waits for them; fan-in
     ROUND_DONE                reliable        32  neighbours' clocks wait for it
-    JOB_BID                   reliable       256  assignment waits for bids; fan-in
-    JOB_REPORT                reliable        64  a lost report delays a job's confirmation
     JOIN                      reliable        64  a joiner is idle until answered
     RESYNC                    reliable        16  the joiner's state; large
     HEARTBEAT                 best_effort     64  periodic: the next one replaces a lost one
@@ -90,7 +88,7 @@ from .dds_types import MappingError, Route, channel_of, route
 PROFILE: dict[str, tuple[bool, int]] = {
     "GLOBAL_TICK": (True, 8), "DB_UPDATE": (True, 256), "SNAPSHOT": (True, 8),
     "STATE_ACK": (True, 256), "TICK_ACK": (True, 256), "ROUND_DONE": (True, 32),
-    "JOB_BID": (True, 256), "JOB_REPORT": (True, 64), "JOIN": (True, 64), "RESYNC": (True, 16),
+    "JOIN": (True, 64), "RESYNC": (True, 16),
     "HEARTBEAT": (False, 64), "MANDATE": (True, 16),
     "DIRAC_JOBS": (True, 256), "DIRAC_JOB_ACK": (True, 256), "DIRAC_JOB_DONE": (True, 256),
     "DIRAC_ASSIGNMENTS": (True, 256), "DIRAC_SUPER_HEARTBEAT": (False, 64),

@@ -15,7 +15,8 @@ from dirac.cli.launch import launch
 from dirac.cli.sim import scenario
 from dirac.sim.fleet import FleetSim
 
-BASE = ["--agents", "5", "--jobs", "6", "--seed", "1", "--time-limit", "45"]
+N = 8  # robots: with 2x2 zones every zone has some, so no outsider is named at a moment timing picks
+BASE = ["--agents", str(N), "--jobs", "10", "--zones", "2x2", "--seed", "1", "--time-limit", "45"]
 
 
 def need_netns() -> None:
@@ -46,7 +47,7 @@ def run_launch(tmp_path, *extra: str) -> dict:
 
 
 def sim_digest(*extra: str) -> str:
-    args = build_parser().parse_args(["sim", *BASE[:6], *extra])
+    args = build_parser().parse_args(["sim", *BASE[:8], *extra])
     return FleetSim(scenario(args, args.seed)).run().summary["digest"]
 
 

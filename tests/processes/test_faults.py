@@ -9,7 +9,7 @@ import pytest
 from dirac.cli import build_parser
 from dirac.cli.launch import launch
 
-from .conftest import assert_clean, need_nft, run_launch
+from .conftest import N, assert_clean, need_nft, run_launch
 
 pytestmark = pytest.mark.processes
 
@@ -20,7 +20,7 @@ def test_kill_plain_robot_and_leader_then_restart(tmp_path):
     log = "\n".join(out["fault_log"])
     assert "kill -9 robot 0" in log and "restart robot 0" in log
     assert log.count("kill -9") == 2 and log.count("restart robot") == 2, log
-    assert out["summary"]["agent_starts"] == 5 + 2
+    assert out["summary"]["agent_starts"] == N + 2
 
 
 def test_kill_super_leader_then_restart(tmp_path):

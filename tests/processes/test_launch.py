@@ -11,7 +11,7 @@ import pytest
 
 from dirac.runtime.launcher import lcm_binary
 
-from .conftest import assert_clean, need_netns, run_launch, sim_digest
+from .conftest import N, assert_clean, need_netns, run_launch, sim_digest
 
 pytestmark = pytest.mark.processes
 
@@ -27,7 +27,7 @@ def test_small_fleet_finishes_clean(first):
     out, _ = first
     assert_clean(out)
     s = out["summary"]
-    assert s["agent_starts"] == 5 and s["isolated"] and s["lcm_url"].startswith("udpm://")
+    assert s["agent_starts"] == N and s["isolated"] and s["lcm_url"].startswith("udpm://")
 
 
 def test_no_process_left(first):
@@ -50,10 +50,22 @@ def test_record_replays(first):
 
 
 def test_same_digest_twice_and_as_sim(first, tmp_path):
+    """Timing cannot change a decision: two launches (real clocks, real
+    scheduling) and the simulator give one digest. Each run also says what
+    timing decided (timeouts fired, messages after their round): nothing."""
     out, _ = first
     again = run_launch(tmp_path)
     assert_clean(again)
-    digests = {"launch 1": out["summary"]["digest"], "launch 2": again["summary"]["digest"],
-               "sim": sim_digest()}
-    if len(set(digests.values())) > 1:
-        pytest.xfail(f"digests differ (the protocol's decisions still depend on timing): {digests}")
+    runs = {"launch 1": out["summary"], "launch 2": again["summary"]}
+    for name, s in runs.items():
+        assert not any(s["timing"].values()), (name, s["timing"])
+    digests = {name: s["digest"] for name, s in runs.items()} | {"sim": sim_digest()}
+    assert len(set(digests.values())) == 1, digests
+
+
+def test_over_dds_the_same_digest_as_over_lcm(first, tmp_path):
+    """The fleet on Cyclone DDS (loopback), the world link on LCM: the same run."""
+    out, _ = first
+    dds = run_launch(tmp_path, "--transport", "dds")
+    assert_clean(dds)
+    assert dds["summary"]["digest"] == out["summary"]["digest"]

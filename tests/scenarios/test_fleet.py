@@ -323,8 +323,8 @@ def test_a_short_loss_burst_heals() -> None:
 # idle robot. Three robots just left of the zone 3 | zone 4 border (columns
 # 9 | 10) and three just above the zone 2 / zone 5 border (rows 9 / 10);
 # zones 4 and 5 empty. First jobs just across those borders, then (released
-# at BACK_MS) jobs back on the robots' own side.
-BACK_MS = 5000.0
+# at BACK_MS, after the first batch: jobs enter at round 5 + release_ms / 100) jobs back on the robots' own side.
+BACK_MS = 6000.0
 CROSS_STARTS = [(14, 8), (15, 9), (18, 8), (8, 24), (9, 27), (8, 28)]
 CROSS_OUT = [(14, 12), (15, 13), (18, 12), (11, 24), (12, 27), (11, 28)]
 CROSS_BACK = [(14, 6), (15, 5), (18, 5), (6, 24), (5, 28), (8, 21)]
