@@ -27,6 +27,7 @@ from dirac.controller import JobSpec
 from dirac.jobs_stream import random_jobs
 from dirac.sim.faults import FaultSpecError, parse_faults
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
+from dirac.sim.network import LinkModel
 from dirac.world.maps import load_paper_map
 from dirac.world.zones import ZoneLayout
 
@@ -133,6 +134,29 @@ def test_no_shortcuts_gives_the_digest_of_the_shortcuts(spec: str) -> None:
     assert sa["digest"] == sb["digest"]
     assert sa["ticks"] == sb["ticks"]
     assert sa["messages_per_robot_per_tick"] == sb["messages_per_robot_per_tick"]
+
+
+def delayed(sc: Scenario, delay_ms: tuple[float, float]) -> Scenario:
+    return dataclasses.replace(sc, faults=dataclasses.replace(sc.faults, link=LinkModel(delay_ms=delay_ms)))
+
+
+@pytest.mark.parametrize("n, jobs, seed, spread", [(30, 50, 0, "skewed"), (20, 30, 4, "uniform")])
+def test_timing_changes_no_decision(n: int, jobs: int, seed: int, spread: str) -> None:
+    """The same scenario on network delays of 1-3 ms, 0.2-8 ms and 5-30 ms
+    (every message's arrival time, and the order of messages from different
+    robots, change): the same trajectories and job results, and nothing
+    decided by a timeout or by a message's lateness (DESIGN §2: what makes
+    `dirac launch` give `dirac sim`'s digest across real processes)."""
+    rng = np.random.default_rng(seed)
+    starts = random_starts(GRID, n, rng)
+    sc = Scenario(GRID, LAYOUT, starts, random_jobs(GRID, LAYOUT, jobs, rng, spread=spread), seed=seed,
+                  max_ticks=400)
+    runs = {d: check(run(delayed(sc, d)), jobs) for d in ((1.0, 3.0), (0.2, 8.0), (5.0, 30.0))}
+    assert len({s["digest"] for s in runs.values()}) == 1, {d: s["digest"][:12] for d, s in runs.items()}
+    for d, s in runs.items():
+        # (late_jobs: jobs of a zone with no leader at their release round, taken in once one is named)
+        decided = {k: v for k, v in s["timing"].items() if v and k != "late_jobs"}
+        assert decided == {}, (d, s["timing"])
 
 
 # ------------------------------------------------------------ traffic

@@ -46,9 +46,10 @@ def run_launch(args: argparse.Namespace) -> int:
     png = Path(args.out) / "demo-launch.png"
     largs = build_parser().parse_args([
         "launch", "--paper", "--agents", str(args.agents), "--jobs", str(args.jobs), "--zones", "3x3",
-        "--seed", str(args.seed), "--isolate", "--time-limit", str(args.time_limit), "--png", str(png)])
+        "--job-spread", "skewed", "--seed", str(args.seed), "--isolate", "--time-limit", str(args.time_limit),
+        "--png", str(png), "--compare-sim"])
     print(f"DiRAC demo: the paper's experiment as {args.agents} robot processes + world + job controller, "
-          f"{args.jobs} jobs, 3x3 zones, LCM udpm in a private network namespace", flush=True)
+          f"{args.jobs} jobs spread unevenly, 3x3 zones, LCM udpm in a private network namespace", flush=True)
     return launch.run(largs)
 
 

@@ -20,6 +20,7 @@ from ..runtime.launcher import Launch, LaunchConfig
 from ..runtime.scenario import Spec
 from ..sim.faults import parse_faults
 from . import sim
+from ..sim.fleet import FleetSim
 from .common import emit
 
 HELP = "run a scenario as real processes (world, agents, job controller)"
@@ -34,6 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=float, default=120.0, metavar="S", help="wall seconds after the start (default 120)")
     p.add_argument("--run-dir", help="reports, logs and state dirs (default: a new temp dir)")
     p.add_argument("--png", metavar="FILE", help="a picture of the run (map, zones, leaders, paths)")
+    p.add_argument("--compare-sim", action="store_true",
+                   help="also run the scenario in dirac sim and compare the digests")
 
 
 # Round timeouts for a fleet of processes sharing a few cores: a process may
@@ -59,6 +62,13 @@ def launch(args: argparse.Namespace, progress=None) -> dict:
     return Launch(cfg, progress).run()
 
 
+def timing_line(timing: dict[str, int]) -> str:
+    fired = {k: v for k, v in sorted(timing.items()) if v}
+    if not fired:
+        return "what timing decided: nothing (no timeout fired, no message came after its round)"
+    return "what timing decided: " + ", ".join(f"{k} {v}" for k, v in fired.items())
+
+
 def _on_term(signum, frame):
     raise KeyboardInterrupt  # the launcher's finally stops the processes and deletes the namespace
 
@@ -72,6 +82,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.json:
         for line in out["fault_log"]:
             print(f"  fault: {line}")
+    out_file = sys.stderr if args.json else sys.stdout
+    print(timing_line(s.get("timing", {})), file=out_file)
+    if args.compare_sim:
+        d = FleetSim(sim.scenario(args, args.seed)).run().summary["digest"]
+        same = "the same run" if d == s["digest"] else "a different run (see what timing decided above)"
+        print(f"dirac sim of this scenario: digest {d}: {same}", file=out_file)
     if args.png:
         from ..viz.run import render_run
         print(f"picture: {render_run(out['run'], args.png)}", file=sys.stderr if args.json else sys.stdout)
