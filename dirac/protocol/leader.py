@@ -26,19 +26,16 @@ from . import snapshot as snap_mod
 from .config import ProtocolConfig
 from .io import Output, Persist, publish
 from .leader_members import COLLECT, EXECUTE, RECOVER, WAIT, Membership
+from .leader_recovery import FLOOR_WAIT_BEATS, Recovery, latest_members
 from .snapshot import Blocked
 from .summary import NO_EPOCH, epoch_counts, zone_summary
 from .zone_jobs import ZoneJobs
 from .zone_state import ZoneState
 from .wire import zone_channel
 
-# a leader named with no floor after a failover waits this many super-leader
-# heartbeats for a re-announcement with one (the super-leader re-announces
-# every leader each fifth heartbeat, and learns its zones' rounds meanwhile)
-FLOOR_WAIT_BEATS = 10
 
 
-class ZoneLeader(Membership):
+class ZoneLeader(Recovery, Membership):
     """Leader of one zone for one term."""
 
     def __init__(
@@ -103,68 +100,6 @@ class ZoneLeader(Membership):
 
     def _leased(self, now: float) -> bool:
         return now < self.lease_until and not self.stopped
-
-    # ----------------------------------------------------------- recovery
-    def _begin_recovery(self, now: float, latest: m.zone_snapshot_t | None) -> None:
-        """Ask the members for their state: any that holds a fresher
-        snapshot sends it, and the leader starts from the freshest."""
-        self.phase = RECOVER
-        self.best = latest
-        base = max(self.tick, latest.tick if latest else -1)
-        # a take-over asks at the round being finished: a tick past it would
-        # make its members that have not executed it yet skip it
-        self.tick = base if self.takeover else base + 1
-        self.expected = set(latest_members(latest))
-        self.states: dict[int, m.agent_state_t] = {}
-        self.deadline = now + 2 * self.cfg.state_timeout_ms
-        if self.floorless:  # until the super-leader's next re-announcement gives a floor (raise_floor)
-            self.deadline = now + FLOOR_WAIT_BEATS * self.cfg.heartbeat_ms
-        if self.takeover:  # the previous leader finishes its round first (up to its execute timeout)
-            self.deadline = now + self.cfg.exec_timeout_ms + 2 * self.cfg.state_timeout_ms
-        self.resend_at = now  # the tick goes out at the first on_timer
-
-    def _recovered_early(self, now: float) -> None:
-        """Every member and the previous leader answered: no need to wait
-        (for them: a floorless leader still waits for its floor)."""
-        if self.floorless:
-            return
-        # the previous leader's hand-over, not its state: only the hand-over
-        # lets the next round follow its last one whatever the timing
-        if self.expected <= set(self.states) and self.previous is None and self._settled():
-            self.deadline = now
-
-    def _settled(self) -> bool:
-        """Every member of the round handed over has executed it (a take-over)."""
-        if not self.takeover or self.best is None:
-            return True
-        listed = {st.robot_id for st in self.best.states}
-        return all(s.committed_tick >= self.best.tick for r, s in self.states.items() if r in listed)
-
-    def _end_recovery(self, now: float) -> list[Output]:
-        best = self.best
-        if best is not None:
-            self.state = ZoneState.from_snapshot(best)
-        # neighbours run at most one round ahead of this zone: a leader that
-        # knows nothing (restarted, alone) still starts on the fleet's clock
-        # handed over: the next round is the one after the previous leader's
-        # last (same for any timing of the renaming: no round skipped)
-        floor = self.raised if self.handed else max(self.floor, self.raised)
-        top = max([best.tick if best else -1, self.tick - 1, floor]
-                  + [s.committed_tick for s in self.states.values()]
-                  + [t - 1 for t in self.nbr_done.values()])
-        for r, s in self.states.items():
-            self.state.cells[r] = frozenset((s.cell,))
-        for r in (self.expected | self.state.members) - set(self.states):  # unknown moves: cell and every neighbour
-            cells = self.state.cells.get(r)
-            if cells:
-                c = min(cells)
-                self.state.cells[r] = frozenset((c, *self.grid.neighbors(c)))
-        if self.handed:  # the zone's last round: its open jobs need no word from the controller
-            self.jobs.verified.update(self.state.pool)
-        self.tick = top
-        self.phase = WAIT
-        self._seat_joiners()
-        return [publish(self._ch("ROUND_DONE"), self._round_done())]
 
     # ----------------------------------------------------------- the round
     def _open(self, now: float) -> list[Output]:
@@ -346,33 +281,6 @@ class ZoneLeader(Membership):
             return self._try_open(now)
         return []
 
-    def raise_floor(self, floor: int, now: float) -> list[Output]:
-        """The super-leader named us again, with a later floor (it has heard
-        since of rounds this zone ran, e.g. under a leader cut off): before
-        our first decision we start past it, or we would run those rounds
-        again (sweep seed 2227: round 76 of zone 0 run twice)."""
-        if self.stopped or self.stats["rounds"]:
-            return []
-        if self.phase == RECOVER:  # (its recovery tick stays: members answer it as they are)
-            self.raised = max(self.raised, floor)
-            if self.floorless and floor >= 0:
-                self.floorless = False
-                self.deadline = min(self.deadline, now + 2 * self.cfg.state_timeout_ms)
-            return []
-        if floor < self.tick:
-            return []
-        self.tick, self.phase = floor, WAIT
-        return [publish(self._ch("ROUND_DONE"), self._round_done())] + self._try_open(now)
-
-    def retire(self, at: int) -> None:
-        """Renamed while alive: lead the rounds before ``at``, then hand over."""
-        self.retire_at = at if self.retire_at is None else min(self.retire_at, at)
-
-    @property
-    def retired(self) -> bool:
-        """Done with the rounds before its hand-over (the node then lets it go)."""
-        return self.retire_at is not None and (self.stopped or self.phase == WAIT and self.tick + 1 >= self.retire_at)
-
     def stop(self) -> None:
         """Deposed (a newer term for the zone): never act again."""
         self.stopped = True
@@ -453,5 +361,4 @@ class ZoneLeader(Membership):
         return [self._snapshot_out]
 
 
-def latest_members(s: m.zone_snapshot_t | None) -> list[int]:
-    return [] if s is None else [st.robot_id for st in s.states]
+__all__ = ["COLLECT", "EXECUTE", "FLOOR_WAIT_BEATS", "RECOVER", "WAIT", "ZoneLeader", "latest_members"]

@@ -23,7 +23,7 @@ from ..world.zones import ZoneLayout
 from .agent import Agent
 from .handover import Handover
 from .config import ProtocolConfig
-from .io import Output, Persist, Subscribe, Unsubscribe, publish
+from .io import Output, Persist, Subscribe, Unsubscribe
 from .jobs import CostFn
 from .leader import ZoneLeader
 from .planner import ZonePlanner

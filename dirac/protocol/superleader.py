@@ -36,7 +36,6 @@ from .config import ProtocolConfig
 from .epochs import Epochs
 from .heard import Heard
 from .io import Output, publish
-from .wire import zone_channel
 
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it

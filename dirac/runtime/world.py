@@ -26,7 +26,7 @@ from ..protocol.wire import DecodeError, decode, zone_channel
 from ..transport import open_transport
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
-from .scenario import Spec, load_spec
+from .scenario import load_spec
 from .store import dump
 
 FB = m.hal_feedback_t
