@@ -43,12 +43,14 @@ def test_loss_needs_isolation(tmp_path):
         launch(args)
 
 
-def test_partition_cuts_traffic_and_heals(tmp_path):
+@pytest.mark.parametrize("target, cut", [("robot0+robot1", "robots [0, 1] cut off"), ("zone0", "cut off")])
+def test_partition_cuts_traffic_and_heals(tmp_path, target, cut):
+    """A few robots, or a whole zone (the robots standing in it at the cut), cut off and healed."""
     need_nft()
-    out = run_launch(tmp_path, "--faults", "partition=robot0+robot1@8-22")
+    out = run_launch(tmp_path, "--faults", f"partition={target}@8-22")
     assert_clean(out)
     assert out["summary"]["namespaces"] == "one per process, on a bridge"
     log = "\n".join(out["fault_log"])
-    assert "robots [0, 1] cut off" in log, log
+    assert cut in log, log
     dropped = int(log.split("(")[-1].split()[0])
     assert dropped > 0, log  # the cut really dropped datagrams
