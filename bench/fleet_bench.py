@@ -349,7 +349,9 @@ def report(meta: dict[str, Any], seeds: Sequence[int], max_ticks: int, quick: bo
         (f"Setup: `load_paper_map()`, ZoneLayout 3x3 with overlap {OVERLAP}; per seed s, "
         "`rng = np.random.default_rng(s)`, `random_starts(grid, N, rng)` then "
         f"`random_jobs(grid, layout, J, rng, spread=\"{SPREAD}\")` (60% of the jobs in a hot zone, 25% in a "
-        "warm one, all released at t=0), as `dirac sim` builds them; the same scenario runs with "
+        "warm one, all released at t=0, so each enters its zone's state at round 5, the release round "
+        "`controller.release_tick(0)`, whatever the timing: our makespans and latencies include those "
+        "5 rounds, the bounds below do not), as `dirac sim` builds them; the same scenario runs with "
         f"`Scenario(balance=True)` (on) and `balance=False` (off); max_ticks {max_ticks}, no faults, "
         "the simulator's default shortcuts (decode once per publication, one shared planner)."),
         "",
