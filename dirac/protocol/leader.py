@@ -44,6 +44,7 @@ class ZoneLeader(Recovery, Membership):
         latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
         my_cell: Callable[[], Cell], lease_until: float = 0.0, vacant: AbstractSet[int] = frozenset(),
         previous: int | None = None, floorless: bool = False, floor: int = -1, takeover: bool = False,
+        unknown_past: bool = False,
     ) -> None:
         """``previous``: the zone's last leader; recovery waits for its
         hand-over (its last snapshot) as for a member's, up to the timeout.
@@ -84,6 +85,11 @@ class ZoneLeader(Recovery, Membership):
         # known exactly, and the round its floor leaves for it need not be skipped
         self.handed = False
         self.takeover = takeover
+        # named after a failover with no previous leader known: whoever led the
+        # zone last (restarted, or elsewhere now) may still offer its last
+        # snapshot, so recovery runs its whole span (sweep seed 8489: round 20
+        # of zone 0 run again by a leader that heard only itself)
+        self.unknown_past = unknown_past
         self.retire_at: int | None = None  # renamed live: opens no round from this one on (a hand-over)
         self.floor = floor
         self.raised = -1  # the floor of a re-announcement during recovery (raise_floor)

@@ -51,7 +51,7 @@ class Recovery:
     def _recovered_early(self: ZoneLeader, now: float) -> None:
         """Every member and the previous leader answered: no need to wait
         (for them: a floorless leader still waits for its floor)."""
-        if self.floorless:
+        if self.floorless or self.unknown_past:
             return
         # the previous leader's hand-over, not its state: only the hand-over
         # lets the next round follow its last one whatever the timing

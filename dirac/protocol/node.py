@@ -247,6 +247,7 @@ class Node(Handover):
             start, self.agent.committed, now, lambda: self.agent.cell,
             vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
             floorless=floor < 0 and a.super_term > FIRST_TERM, floor=floor, takeover=takeover,
+            unknown_past=a.super_term > FIRST_TERM and a.previous_leader_id < 0,
         )
         self.handover.pop(a.zone, None)
 
