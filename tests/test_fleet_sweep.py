@@ -49,7 +49,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (9 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (7 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -57,14 +57,12 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # 30% loss and crashes take a few ticks more than 150.
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 205
-    166: 'unfinished: 2/3 jobs done in 150 ticks',  # 153
-    198: 'unfinished: 2/3 jobs done in 150 ticks',  # 162
-    201: 'unfinished: 2/3 jobs done in 150 ticks',  # 162
-    221: 'unfinished: 1/3 jobs done in 150 ticks',  # 160
-    249: 'unfinished: 2/3 jobs done in 150 ticks',  # 152
-    472: 'unfinished: 2/3 jobs done in 150 ticks',  # 155
-    478: 'unfinished: 1/3 jobs done in 150 ticks',  # 166
+    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 222
+    225: 'unfinished: 2/3 jobs done in 150 ticks',  # 176
+    249: 'unfinished: 2/3 jobs done in 150 ticks',  # 185
+    457: 'unfinished: 2/3 jobs done in 150 ticks',  # 156
+    472: 'unfinished: 2/3 jobs done in 150 ticks',  # 154
+    478: 'unfinished: 2/3 jobs done in 150 ticks',  # 157
     493: 'unfinished: 2/3 jobs done in 150 ticks',  # 151
 }
 

@@ -1,0 +1,39 @@
+"""A zone leader's recovery (dirac/protocol/leader_recovery.py): it starts
+from the freshest snapshot anyone offers, and after a failover with no
+previous leader known it waits its whole span for one (sweep seed 8489)."""
+import dirac_msgs as m
+
+from dirac.protocol import snapshot as snap
+from dirac.protocol.leader import RECOVER, WAIT, ZoneLeader
+from test_leader import CFG, GRID, LAYOUT, TERM, state
+
+
+def leader(unknown_past: bool, latest=None) -> ZoneLeader:
+    return ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, latest, -1, 0.0, lambda: 0,
+                      vacant={1}, unknown_past=unknown_past)
+
+
+def handover(robot: int, tick: int) -> m.resync_response_t:
+    r = m.resync_response_t()
+    r.robot_id, r.zone, r.leader_id, r.term, r.tick = robot, 0, 0, TERM, tick
+    r.accepted, r.snapshot, r.handover = True, snap.build(0, robot, TERM - 1, tick, [], [], [], [], [], []), 1
+    return r
+
+
+def test_every_member_answered_ends_a_plain_recovery_at_once():
+    ldr = leader(unknown_past=False, latest=snap.build(0, 0, TERM - 1, 4, [state(0, 9, 4)], [], [], [], [], []))
+    ldr.on_timer(0.0)
+    ldr.handle("DB_UPDATE", state(0, 9, ldr.tick, committed=4), 1.0)
+    ldr.on_timer(2.0)
+    assert ldr.phase == WAIT and ldr.tick == 4
+
+
+def test_after_a_failover_with_no_previous_known_it_waits_for_whoever_led_last():
+    ldr = leader(unknown_past=True, latest=snap.build(0, 0, TERM - 1, 4, [state(0, 9, 4)], [], [], [], [], []))
+    ldr.on_timer(0.0)
+    ldr.handle("DB_UPDATE", state(0, 9, ldr.tick, committed=4), 1.0)
+    ldr.on_timer(2.0)
+    assert ldr.phase == RECOVER  # its own state is all it heard: not enough
+    ldr.handle("RESYNC", handover(2, 20), 50.0)  # a restarted leader of the zone offers round 20
+    ldr.on_timer(2 * CFG.state_timeout_ms)
+    assert ldr.phase != RECOVER and ldr.tick == 21  # it opened round 21: 5-20 are not run again
