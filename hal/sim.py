@@ -16,14 +16,13 @@ import time
 
 import dirac_msgs as m
 
-from dirac.transport import Transport, open_transport
+from dirac.transport import DEFAULT_URL, Transport, open_transport
 
 from .base import Hal, HalError, Health, MoveResult
 
 CMD_CHANNEL = "DIRAC_HAL_CMD"
 FB = m.hal_feedback_t
 TERMINAL = {FB.DONE: "", FB.BLOCKED: "blocked", FB.TIMEOUT: "timeout", FB.FAULT: "fault", FB.REFUSED: "refused"}
-DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 
 
 def feedback_channel(robot: int) -> str:

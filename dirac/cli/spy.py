@@ -16,8 +16,9 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+from ..transport import DEFAULT_URL
+
 HELP = "lcm-spy with DiRAC's types (decodes live traffic)"
-DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 
 
 class SpyError(OSError):

@@ -22,20 +22,19 @@ from hal import open_hal
 from ..protocol.jobs import path_cost
 from ..protocol.node import Node
 from ..protocol.planner import ZonePlanner
-from ..transport import open_transport
+from ..transport import lcm_url as default_lcm_url, open_transport
 from ..world.distance import Distances
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
 from .scenario import load_spec
 from .store import StateDir, dump
 
-DEFAULT_LCM = "udpm://239.255.76.67:7667?ttl=0"
 
 
 def bus_url(transport: str, lcm_url: str | None) -> str:
     if transport == "dds":
         return os.environ.get("DIRAC_DDS_URL", "dds://?domain=0")
-    return lcm_url or os.environ.get("LCM_DEFAULT_URL") or DEFAULT_LCM
+    return default_lcm_url(lcm_url)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -23,6 +23,7 @@ from typing import Callable
 import lcm
 
 from ..sim.faults import FaultPlan
+from ..transport import DEFAULT_URL
 from .clock import ready_count, write_go
 from .faults import ProcessFaults, check_plan
 from .mesh import UDPM_TTL1, Mesh
@@ -31,7 +32,7 @@ from .procs import Proc, stop_all
 from .results import ProcessRun
 from .scenario import Spec, write_spec
 
-UDPM = "udpm://239.255.76.67:7667?ttl=0"
+UDPM = DEFAULT_URL  # (ttl=0: the host only; multicast only inside the run's namespace)
 LCM_SITE = Path(lcm.__file__).resolve().parent.parent  # site-packages: bin/, share/java/
 READY_S = 120.0  # every process ready within this (30 cold Python starts on 2 cores take ~20 s)
 

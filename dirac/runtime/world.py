@@ -23,7 +23,7 @@ from sim_backend.world import Feedback, World
 from ..protocol.io import Publish
 from ..sim.fleet import follow_timeout_ms
 from ..protocol.wire import DecodeError, decode, zone_channel
-from ..transport import open_transport
+from ..transport import lcm_url, open_transport
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
 from .scenario import load_spec
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
                   follow_timeout_ms=follow_timeout_ms(spec.protocol_config(), spec.step_ms))
     server = WorldServer(world, len(spec.layout))
     server._last_poll = []
-    bus = open_transport(spec_url(args.lcm_url))
+    bus = open_transport(lcm_url(args.lcm_url))
     for ch in server.channels:
         bus.subscribe(ch)
     rt = Runtime("world", server, bus, Clock(), status_path=run_dir / "world.status.json",
@@ -206,11 +206,6 @@ def wait_go_serving(run_dir: Path, timeout_s: float, rt: Runtime) -> float:
     if not path.exists():
         raise SystemExit("dirac-world: no start signal")
     return wait_go(run_dir, 1.0)
-
-
-def spec_url(url: str | None) -> str:
-    import os
-    return url or os.environ.get("LCM_DEFAULT_URL") or "udpm://239.255.76.67:7667?ttl=0"
 
 
 if __name__ == "__main__":

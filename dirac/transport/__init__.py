@@ -13,6 +13,7 @@ them can still use the others.
 from __future__ import annotations
 
 import importlib
+import os
 
 from .base import Received, Transport, TransportError, TransportStats
 
@@ -37,9 +38,14 @@ def backend(url: str) -> type[Transport]:
     return getattr(importlib.import_module(mod), cls)
 
 
+def lcm_url(url: str | None = None) -> str:
+    """``url``, else ``$LCM_DEFAULT_URL`` (as LCM itself reads it), else DEFAULT_URL."""
+    return url or os.environ.get("LCM_DEFAULT_URL") or DEFAULT_URL
+
+
 def open_transport(url: str = DEFAULT_URL) -> Transport:
     return backend(url)(url)
 
 
 __all__ = ["BACKENDS", "DEFAULT_URL", "Received", "Transport", "TransportError", "TransportStats",
-           "backend", "open_transport"]
+           "backend", "lcm_url", "open_transport"]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .paths import _zones
+from .paths import draw_paths, map_axes, save
 
 
 def configs_from_log(starts: dict[int, int], log: list[tuple[int, int, int, int]], ticks: int) -> np.ndarray:
@@ -28,26 +28,13 @@ def configs_from_log(starts: dict[int, int], log: list[tuple[int, int, int, int]
 
 def render_run(run, out: str | Path) -> Path:
     """``run``: a ``dirac.runtime.results.ProcessRun``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     world, grid, layout = run.world, run.world.grid, run.sc.layout
     ticks = max(run.max_tick, 0)
     traj = configs_from_log(world._starts, world.log(), ticks)
-    h, w = grid.height, grid.width
-    fig, ax = plt.subplots(figsize=(min(12, 2 + w / 4), min(12, 2 + h / 4)))
-    ax.imshow(~grid.free, cmap="Greys", vmin=0, vmax=1.6, origin="upper")
-    _zones(ax, layout)
-    cmap = plt.get_cmap("tab20")
-    for i in range(traj.shape[1]):
+    w = grid.width
+    fig, ax = map_axes(grid, layout)
+    for i, color in enumerate(draw_paths(ax, traj, w, lw=1.1, alpha=0.75)):
         rows, cols = np.divmod(traj[:, i], w)
-        color = cmap(i % 20)
-        ax.plot(cols, rows, "-", color=color, lw=1.1, alpha=0.75)
-        ax.plot(cols[0], rows[0], "o", color=color, ms=4)
         ax.plot(cols[-1], rows[-1], "s", color=color, ms=4, mfc="none")
     for rec in run.controller.records().values():
         r, c = divmod(rec.job.cell, w)
@@ -57,14 +44,7 @@ def render_run(run, out: str | Path) -> Path:
         rr, cc = divmod(int(traj[-1, r]), w)
         ax.plot(cc, rr, "*", color="gold", ms=13, mec="k", mew=0.8)
         ax.text(cc + 0.6, rr, f"L{z}:r{r}", fontsize=7, color="k")
-    ax.set_xlim(-0.5, w - 0.5)
-    ax.set_ylim(h - 0.5, -0.5)
-    ax.set_xticks([])
-    ax.set_yticks([])
     s = run.controller.summary()
-    ax.set_title(f"dirac launch: {traj.shape[1]} robot processes, {ticks} ticks, {s['jobs_done']}/{s['jobs_total']} "
-                 "jobs\n(o start, square end, x job, star zone leader at the end)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    title = (f"dirac launch: {traj.shape[1]} robot processes, {ticks} ticks, {s['jobs_done']}/{s['jobs_total']} "
+             "jobs\n(o start, square end, x job, star zone leader at the end)")
+    return save(fig, ax, grid, title, out, dpi=110, fontsize=9)
