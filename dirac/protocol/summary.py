@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 
 import dirac_msgs as m
 
+from .leader_members import RECOVER
+
 if TYPE_CHECKING:
     from .leader import ZoneLeader
 
