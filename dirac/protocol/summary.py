@@ -21,7 +21,7 @@ def zone_summary(ldr: "ZoneLeader", now: float, undecided: bool) -> m.zone_summa
     one lost does not lose the epoch."""
     s = m.zone_summary_t()
     s.zone, s.leader_id, s.term, s.tick = ldr.zone, ldr.me, ldr.term, ldr.tick
-    if ldr.phase == "recover":  # its recovery tick is what it knows; it starts past its floor
+    if ldr.phase == RECOVER:  # its recovery tick is what it knows; it starts past its floor
         s.tick = max(ldr.tick, ldr.floor + 1, ldr.raised + 1)
     members = {st.robot_id: st for st in ldr.snapshot.states} \
         if ldr.snapshot is not None and ldr.snapshot.zone == ldr.zone else {}
