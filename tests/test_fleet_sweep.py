@@ -49,20 +49,25 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (7 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (10 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
 # zone it belongs to while that zone's leader is alive: 3 robots under up to
-# 30% loss and crashes take a few ticks more than 150.
+# 30% loss and crashes take a few ticks more than 150, and a leader named
+# after a failover starts past every round its zone may have run, which
+# skips round numbers (node._known_round).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 222
-    225: 'unfinished: 2/3 jobs done in 150 ticks',  # 176
-    249: 'unfinished: 2/3 jobs done in 150 ticks',  # 185
-    457: 'unfinished: 2/3 jobs done in 150 ticks',  # 156
-    472: 'unfinished: 2/3 jobs done in 150 ticks',  # 154
-    478: 'unfinished: 2/3 jobs done in 150 ticks',  # 157
+    15: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 164
+    30: 'unfinished: 2/3 jobs done in 150 ticks',  # 194
+    172: 'unfinished: 2/3 jobs done in 150 ticks',  # 157
+    184: 'unfinished: 2/3 jobs done in 150 ticks',  # 171
+    225: 'unfinished: 1/3 jobs done in 150 ticks',  # 206
+    249: 'unfinished: 2/3 jobs done in 150 ticks',  # 184
+    375: 'unfinished: 2/3 jobs done in 150 ticks',  # 157
+    472: 'unfinished: 2/3 jobs done in 150 ticks',  # 199
+    478: 'unfinished: 1/3 jobs done in 150 ticks',  # 196
     493: 'unfinished: 2/3 jobs done in 150 ticks',  # 151
 }
 

@@ -199,3 +199,39 @@ def test_named_with_no_floor_and_knowing_nothing_it_waits_for_a_re_announcement(
     assert ldr.phase != RECOVER and ldr.tick == 30  # its first round: 31
     n.on_timer(1500.0 + 2 * CFG.state_timeout_ms)
     assert ldr.phase != RECOVER and ldr.tick >= 30
+
+
+def naming(zone, leader, term, super_term, tick, previous=-1):
+    a = m.leader_assignment_t()
+    a.super_term, a.zone, a.leader_id, a.leader_term, a.tick = super_term, zone, leader, term, tick
+    a.previous_leader_id, a.handover_tick = previous, -1
+    return a.encode()
+
+
+def test_named_after_a_failover_it_starts_past_the_rounds_it_knows_the_zone_ran():
+    """The super-leader that knew the zone's last rounds died with its
+    leader, and names a successor past round 60; the successor heard of
+    round 66 itself, and leads the neighbour zone 1, which finished round
+    70: the zone can have run round 71 (sweep seed 638: round 66 of zone 5
+    run twice)."""
+    n = node(robot=1, cell=9)
+    n.start(0.0)
+    n.agent.seen.saw(0, 66, 1000.0)
+    n.handle("DIRAC_LEADER", naming(0, 1, (3 << 24) | 1, 3, 60), 1200.0)
+    assert n.leading[0].floor == 66
+    n.handle("DIRAC_LEADER", naming(1, 1, (3 << 24) | 2, 3, 70), 1300.0)
+    nbr = n.leading[1]
+    n.on_timer(nbr.deadline)
+    assert nbr.phase == "wait" and nbr.tick == 70  # it finished round 70
+    n.handle("DIRAC_LEADER", naming(0, 1, (3 << 24) | 3, 3, 60), 1400.0)
+    assert n.leading[0].floor == 71
+    handed = node(robot=1, cell=9)  # a previous leader to hand over: the floor as named
+    handed.start(0.0)
+    handed.agent.seen.saw(0, 66, 1000.0)
+    handed.handle("DIRAC_LEADER", naming(0, 1, (3 << 24) | 1, 3, 60, previous=2), 1200.0)
+    assert handed.leading[0].floor == 60
+    first = node(robot=1, cell=9)  # the fleet's first term: no failover, the floor as named
+    first.start(0.0)
+    first.agent.seen.saw(0, 66, 1000.0)
+    first.handle("DIRAC_LEADER", naming(0, 1, (1 << 24) | 1, 1, 60), 1200.0)
+    assert first.leading[0].floor == 60

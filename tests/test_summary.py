@@ -27,3 +27,17 @@ def test_a_robot_heard_but_not_listed_is_vouched_for_and_undecided_states_count(
     s = zone_summary(ldr, ldr.opened_at, undecided=False)
     assert list(s.home_robots) == [3] and s.population == 0
     assert zone_summary(ldr, ldr.opened_at, undecided=True).population == 1
+
+
+def test_a_recovering_leader_reports_past_its_floor_and_no_round_without_one():
+    """Recovering, it reports the round it will start past; named knowing
+    nothing (floorless), round -1: its stale snapshot's round is not the
+    zone's (sweep seed 7807)."""
+    from dirac.protocol.leader import ZoneLeader
+    from test_leader import LAYOUT, TERM
+
+    def recovering(**kw):
+        return ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, None, -1, 0.0, lambda: 0, vacant={1}, **kw)
+
+    assert zone_summary(recovering(floor=40), 0.0, undecided=True).tick == 41
+    assert zone_summary(recovering(floorless=True), 0.0, undecided=True).tick == -1

@@ -272,3 +272,25 @@ def test_the_successor_of_a_silent_leader_starts_a_lease_past_its_last_round():
         sl.on_report(report(r, 4, 9, later), later)
     (a,) = [x for x in msgs(sl._elect(later), "DIRAC_LEADER") if x.zone == 4]
     assert a.leader_id != 7 and a.tick == 45 + LEASE_ROUNDS
+
+
+def test_a_floorless_recovering_leader_teaches_no_round_of_its_zone():
+    """Named after a failover knowing nothing, a leader reports round -1
+    until it has a floor: the zone stays unknown, and the floor it is
+    re-announced with is its neighbours' and a lease past them, not the
+    round of its own stale snapshot (sweep seed 7807: round 49 of zone 2
+    run twice by a leader that took round 47 from its disk)."""
+    sl = SuperLeader(0, 2, 10, LAYOUT, CFG, 0.0)
+    sl.elected_at = -1e9
+    t = sl.grace_until + 1
+    term = (2 << 24) | 1
+    sl.leaders[4] = (7, term)
+    s = summary(4, 7, term, t)
+    s.tick = -1
+    sl.on_summary(s, t)
+    assert 4 not in sl.last_tick
+    sl.leaders[1] = (8, term + 1)
+    nb = summary(1, 8, term + 1, t)
+    nb.tick = 80
+    sl.on_summary(nb, t)
+    assert sl._assignment(4, 7, term).tick == 80 + LEASE_ROUNDS

@@ -26,6 +26,7 @@ from .config import ProtocolConfig
 from .io import Output, Persist, Subscribe, Unsubscribe
 from .jobs import CostFn
 from .leader import ZoneLeader
+from .leader_members import RECOVER, WAIT
 from .planner import ZonePlanner
 from .snapshot import newer
 from .superleader import FIRST_TERM, TERM_SHIFT, VACANT, SuperLeader
@@ -242,12 +243,15 @@ class Node(Handover):
         if own is not None and newer(own[0], start):
             start = own[0]
         floor = self._floor(a, now)
+        unknown_past = a.super_term > FIRST_TERM and a.previous_leader_id < 0
+        floorless = floor < 0 and a.super_term > FIRST_TERM
+        if unknown_past:
+            floor = max(floor, self._known_round(a.zone))
         self.leading[a.zone] = ZoneLeader(
             a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
             start, self.agent.committed, now, lambda: self.agent.cell,
             vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
-            floorless=floor < 0 and a.super_term > FIRST_TERM, floor=floor, takeover=takeover,
-            unknown_past=a.super_term > FIRST_TERM and a.previous_leader_id < 0,
+            floorless=floorless, floor=floor, takeover=takeover, unknown_past=unknown_past,
         )
         self.handover.pop(a.zone, None)
 
@@ -262,6 +266,22 @@ class Node(Handover):
         if a.tick < 0 and a.super_term > FIRST_TERM:
             return self.agent.seen.bound(a.zone, now)
         return a.tick
+
+    def _known_round(self, zone: int) -> int:
+        """The latest round this robot knows ``zone`` may have run: heard of
+        (as a member, or its done as a neighbour's leader), or one past the
+        last round a neighbour we lead finished (a zone opens a round only
+        once its led neighbours finished the one before). A failover's floor
+        can be older: the super-leader that knew better died with the zone's
+        leader (sweep seed 638: round 66 of zone 5 run twice). Starting past
+        it skips round numbers: a tick budget counts them (sweep seed 15:
+        done at tick 164 instead of 149, in the same simulated time)."""
+        known = [self.agent.seen.latest(zone)]
+        for z, ldr in self.leading.items():
+            known.append(ldr.nbr_done.get(zone, -1))
+            if z in self.layout.neighbours(zone) and ldr.phase != RECOVER:  # (WAIT: tick is done)
+                known.append(ldr.tick + 1 if ldr.phase == WAIT else ldr.tick)
+        return max(known)
 
     def _maybe_become_super(self, now: float) -> None:
         v = self.voter

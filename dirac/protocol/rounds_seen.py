@@ -23,6 +23,10 @@ class RoundsSeen:
         if tick > self.seen.get(zone, (-1, 0.0))[0]:
             self.seen[zone] = (tick, now)
 
+    def latest(self, zone: int) -> int:
+        """The latest round heard of in ``zone`` (-1: none)."""
+        return self.seen.get(zone, (-1, 0.0))[0]
+
     def bound(self, zone: int, now: float) -> int:
         """The latest round ``zone`` can have opened by ``now`` (-1: never heard
         of it). Round r was open by the time it was heard, each later one opened

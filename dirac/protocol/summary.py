@@ -23,6 +23,8 @@ def zone_summary(ldr: "ZoneLeader", now: float, undecided: bool) -> m.zone_summa
     s.zone, s.leader_id, s.term, s.tick = ldr.zone, ldr.me, ldr.term, ldr.tick
     if ldr.phase == RECOVER:  # its recovery tick is what it knows; it starts past its floor
         s.tick = max(ldr.tick, ldr.floor + 1, ldr.raised + 1)
+        if ldr.floorless:  # it knows nothing: the super-leader must not take its stale
+            s.tick = -1    # snapshot's round for the zone's (sweep seed 7807: round 49 run twice)
     members = {st.robot_id: st for st in ldr.snapshot.states} \
         if ldr.snapshot is not None and ldr.snapshot.zone == ldr.zone else {}
     if undecided:

@@ -125,10 +125,13 @@ class SuperLeader(Epochs):
 
     def _renew(self, s: m.zone_summary_t, now: float) -> list[Output]:
         """A summary from the zone's leader: its lease renewed, or it renamed."""
-        if s.tick >= self.last_tick.get(s.zone, -1):
+        if s.tick >= max(0, self.last_tick.get(s.zone, -1)):  # (-1: recovering with no floor, knows no round)
             self.last_tick[s.zone], self.tick_from[s.zone] = s.tick, s.term
         if now < self.grace_until or not self.confident(now):
             return []
+        if s.tick < 0:
+            self.leased[s.zone] = now
+            return [self._lease(s, -1)]
         if s.term >> TERM_SHIFT < self.term:
             # learnt after a failover: named by an earlier super-leader, which
             # may have named another since, unheard of (cut off, this one

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 from hal import open_hal
@@ -99,13 +100,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def profiled(rt: Runtime, robot: int) -> None:
     """rt.run(), under cProfile when DIRAC_PROFILE_ROBOT names this robot
-    (stats to $DIRAC_PROFILE_OUT: the process bench's profile)."""
+    (stats to $DIRAC_PROFILE_OUT: the process bench's profile), in CPU time."""
     if os.environ.get("DIRAC_PROFILE_ROBOT") != str(robot):
         rt.run()
         return
     import cProfile
 
-    prof = cProfile.Profile()
+    prof = cProfile.Profile(time.process_time)  # CPU, not the wall clock select() waits on
     prof.runcall(rt.run)
     prof.dump_stats(os.environ.get("DIRAC_PROFILE_OUT", f"agent-{robot}.prof"))
 
