@@ -299,3 +299,18 @@ def test_the_snapshot_is_re_sent_soon_to_who_lacks_it_not_while_every_member_mov
         t += 5.0
     assert ldr.next_deadline() <= decided + CFG.round_ms
     assert len(msgs(ldr.on_timer(decided + CFG.round_ms), "SNAPSHOT")) == 1  # a tick ack may be lost
+
+
+def test_re_sends_in_a_row_back_off_up_to_the_configured_factor():
+    """Each re-send of one phase's message waits twice the one before, up to
+    resend_backoff x the base; a new phase (or round) starts from the base."""
+    from dataclasses import replace
+    fixed = started_leader()
+    assert [fixed._gap(15.0) for _ in range(4)] == [15.0] * 4  # the default: no back-off
+    ldr = started_leader()
+    ldr.cfg = replace(CFG, resend_backoff=4)
+    assert [ldr._gap(15.0) for _ in range(5)] == [15.0, 30.0, 60.0, 60.0, 60.0]
+    ldr.tick += 1  # the next round
+    assert ldr._gap(15.0) == 15.0
+    ldr.phase = EXECUTE
+    assert [ldr._gap(60.0) for _ in range(3)] == [60.0, 120.0, 240.0]

@@ -235,3 +235,17 @@ def test_named_after_a_failover_it_starts_past_the_rounds_it_knows_the_zone_ran(
     first.agent.seen.saw(0, 66, 1000.0)
     first.handle("DIRAC_LEADER", naming(0, 1, (1 << 24) | 1, 1, 60), 1200.0)
     assert first.leading[0].floor == 60
+
+
+def test_a_byte_identical_re_send_is_decoded_once_and_handled_again():
+    n = node(robot=1, cell=9)
+    n.start(0.0)
+    t9 = (4 << 24) | 9
+    data = assign(0, 2, t9, 4)
+    n.handle("DIRAC_LEADER", data, 1.0)
+    decoded = n.wire.decoded
+    n.handle("DIRAC_LEADER", bytes(data), 2.0)  # a re-send: equal bytes, another object
+    assert n.wire.decoded == decoded and n.leaders[0] == (2, t9)
+    n.handle("DIRAC_LEADER", assign(0, 2, t9 + 1, 4), 3.0)  # new bytes: decoded, handled
+    assert n.wire.decoded == decoded + 1 and n.leaders[0] == (2, t9 + 1)
+    assert n.handle("DIRAC_LEADER", data[:-2], 4.0) == [] and n.wire.decoded == decoded + 1  # bad: dropped

@@ -43,7 +43,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 # wait its turn for hundreds of ms, and a timeout that fires makes a decision
 # depend on timing. Only their firing changes a decision, so with these the
 # run is still comparable with `dirac sim` (which uses the defaults).
-PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0}
+# Re-sends are rarer and back off: every one a leader
+# multicasts costs every process a receive and its members an answer, and at
+# 30 robots on 2 cores the defaults made 28 messages per robot per tick
+# instead of 12 (bench/process_bench.py). (Summaries every 200 ms instead
+# of 100 changed the digest: a timing dependence not yet found.)
+PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0,
+                    "retransmit_ms": 60.0, "resend_backoff": 4}
 
 
 def spec_of(args: argparse.Namespace) -> Spec:

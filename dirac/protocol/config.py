@@ -15,6 +15,7 @@ class ProtocolConfig:
     state_timeout_ms: float = 150.0  # collect phase: absent members after this
     exec_timeout_ms: float = 1500.0  # execute phase: unacked members after this
     retransmit_ms: float = 15.0  # tick / snapshot re-sent while a phase waits
+    resend_backoff: int = 1  # ... the gap doubling per re-send in a row up to this factor (1: fixed)
     dead_after: int = 3  # rounds absent in a row -> declared dead
     # after a round in which nobody moved (waits end at once) a zone opens the
     # next no sooner than this (the robots' step time): with no led neighbour

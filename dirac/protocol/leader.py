@@ -75,6 +75,7 @@ class ZoneLeader(Recovery, Membership):
         self.opened_at = now
         self.stopped = False
         self.unleased = False  # a decision waits for a lease
+        self._resend_key, self._resends = (None, -1), 0  # re-sends in a row of one phase (_gap)
         self.next_summary = now
         self.epoch_counts = NO_EPOCH  # the latest epoch's balancing counts (summary.py)
         self.next_roll_call = now  # WAIT: re-send the snapshot, so members answer
@@ -314,7 +315,7 @@ class ZoneLeader(Recovery, Membership):
                 out += self._try_open(now)
             elif now >= self.resend_at:
                 out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
-                self.resend_at = now + self.cfg.retransmit_ms
+                self.resend_at = now + self._gap(self.cfg.retransmit_ms)
         elif self.phase == COLLECT:
             if self._ready(now):
                 out += self._decide(now)
@@ -325,7 +326,7 @@ class ZoneLeader(Recovery, Membership):
                 silent = self.expected - set(self.states)
                 if silent or not self.unleased:  # to the silent ones only
                     out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg(silent)))
-                    self.resend_at = now + self.cfg.retransmit_ms
+                    self.resend_at = now + self._gap(self.cfg.retransmit_ms)
                 else:  # waiting for a lease: hear every member now and then (summaries vouch for them)
                     out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
                     self.resend_at = now + self.cfg.confidence_ms / 4
@@ -338,7 +339,7 @@ class ZoneLeader(Recovery, Membership):
             out += self._try_open(now)
             if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it
                 out.append(publish(self._ch("ROUND_DONE"), self._round_done()))
-                self.resend_at = now + 2 * self.cfg.retransmit_ms
+                self.resend_at = now + self._gap(2 * self.cfg.retransmit_ms)
             if self.phase == WAIT and now >= self.next_roll_call:
                 # a long wait (a dead neighbour, no lease): members answer the
                 # snapshot with their ack, and the summaries keep vouching for them
@@ -358,13 +359,25 @@ class ZoneLeader(Recovery, Membership):
         missing, not while the robots move (a third of a fleet's deliveries)."""
         lacking = any(r not in self.state_acks and r not in self.acks for r in snap_mod.listed(self.snapshot))
         if lacking:
-            self.resend_at = now + self.cfg.retransmit_ms
+            self.resend_at = now + self._gap(self.cfg.retransmit_ms)
             return [self._snapshot_out]
         if now < self.decided_at + self.cfg.round_ms:
             self.resend_at = self.decided_at + self.cfg.round_ms
             return []
-        self.resend_at = now + 4 * self.cfg.retransmit_ms
+        self.resend_at = now + self._gap(4 * self.cfg.retransmit_ms)
         return [self._snapshot_out]
+
+    def _gap(self, base: float) -> float:
+        """The wait before the next re-send of this phase's message: ``base``,
+        doubled at each re-send in a row, up to ``resend_backoff`` times (a
+        slow fleet must not drown in its own re-sends: each one a leader
+        multicasts, every member answers)."""
+        key = (self.phase, self.tick)
+        if key != self._resend_key:
+            self._resend_key, self._resends = key, 0
+        gap = base * min(1 << self._resends, self.cfg.resend_backoff)
+        self._resends += 1
+        return gap
 
 
 __all__ = ["COLLECT", "EXECUTE", "FLOOR_WAIT_BEATS", "RECOVER", "WAIT", "ZoneLeader", "latest_members"]

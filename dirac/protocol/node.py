@@ -14,6 +14,7 @@ whenever its zones or roles change.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Mapping
 
 import dirac_msgs as m
@@ -33,6 +34,7 @@ from .superleader import FIRST_TERM, TERM_SHIFT, VACANT, SuperLeader
 from .voter import Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
+DECODED_KEPT = 32  # payloads remembered for byte-identical re-sends (Node.handle)
 TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs")
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
 LEADER_GLOBAL = ("DIRAC_JOBS", "DIRAC_LEASE")
@@ -75,6 +77,7 @@ class Node(Handover):
         self.super: SuperLeader | None = None
         self.super_term_seen = self.voter.followed  # older assignments are stale after a restart too
         self.wire = WireStats()
+        self._decoded: OrderedDict[tuple[str, bytes], object] = OrderedDict()  # (channel, payload) -> message
         self.subs: set[str] = set()
         self._key: tuple = ()
 
@@ -110,8 +113,20 @@ class Node(Handover):
 
     # ----------------------------------------------------------- inputs
     def handle(self, channel: str, data: bytes, now: float) -> list[Output]:
-        msg = decode_counted(channel, data, self.wire)
-        return [] if msg is None else self.handle_msg(channel, msg, now)
+        """A payload byte-identical to one lately decoded (a re-send) is not
+        decoded again: handlers never change a message (the simulator hands
+        one decoded object to every receiver), and a snapshot's digest is
+        then checked once (snapshot.intact)."""
+        key = (channel, data)
+        msg = self._decoded.get(key)
+        if msg is None:
+            msg = decode_counted(channel, data, self.wire)
+            if msg is None:
+                return []
+            self._decoded[key] = msg
+            if len(self._decoded) > DECODED_KEPT:
+                self._decoded.popitem(last=False)
+        return self.handle_msg(channel, msg, now)
 
     def handle_msg(self, channel: str, msg, now: float) -> list[Output]:
         zone, topic = parse_channel(channel)
