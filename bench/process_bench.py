@@ -8,14 +8,19 @@ map, 3x3 zones), beside the floor measured in the same run:
 (one-way hop: half the median round trip of a ping-pong between two
 processes in a private namespace; CPU: the agents' own user+system time
 over the run / ticks). Targets: >= 10 ticks/s at 30 robots, >= 2 at 100,
-p99 <= 3x the floor at 30. Writes bench/out/process.{json,md,png} and a
-profile of robot 0 at 30 robots (bench/out/process-profile.txt).
+p99 <= 3x the floor at 30. The floor leaves out the move, which a round
+waits for: with the paper's 100 ms step, 10 ticks/s is the ceiling itself.
+So two more rows give the robots a 20 ms step (and pace idle rounds as
+fast): what the protocol costs when the robots are not the limit. Writes
+bench/out/process.{json,md,png}, and a profile of robot 0 at 30 robots in
+CPU time (bench/out/process-robot0.prof, its top in process.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import pstats
 import subprocess
@@ -29,6 +34,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "bench" / "out"
 ROWS = (5, 10, 20, 30, 60, 100)
+# The paper's robots take 100 ms a step, and a round includes the move: 10
+# ticks/s is then the ceiling, not a target the protocol can reach. The fast
+# rows give the robots a 20 ms step (idle rounds paced as fast) to measure
+# what the protocol itself costs.
+STEP_MS, FAST_STEP_MS, FAST_ROWS = 100.0, 20.0, (30, 100)
 TARGETS = {30: 10.0, 100: 2.0}
 
 PING = textwrap.dedent("""
@@ -81,9 +91,12 @@ def hop_in_fresh_namespace() -> float:
         return one_way_hop_ms(ns.name)
 
 
-def row(n: int, time_limit: float, cores: int, profile: bool) -> dict:
+def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = STEP_MS) -> dict:
+    from dataclasses import replace
+
     from dirac.cli import build_parser
-    from dirac.cli.launch import launch
+    from dirac.cli.launch import spec_of
+    from dirac.runtime.launcher import Launch, LaunchConfig
 
     hop = hop_in_fresh_namespace()
     run_dir = Path(f"/tmp/dirac-process-bench-{n}")
@@ -94,9 +107,11 @@ def row(n: int, time_limit: float, cores: int, profile: bool) -> dict:
         os.environ["DIRAC_PROFILE_OUT"] = str(OUT / "process-robot0.prof")
     try:
         args = build_parser().parse_args(["launch", "--paper", "--agents", str(n), "--jobs", str(2 * n),
-                                          "--seed", "0", "--isolate", "--time-limit", str(time_limit),
-                                          "--run-dir", str(run_dir), "--json"])
-        out = launch(args)
+                                          "--seed", "0"])
+        spec = spec_of(args)
+        if step_ms != spec.step_ms:  # faster robots: idle rounds paced as fast, hand-overs as many ms ahead
+            spec = replace(spec, step_ms=step_ms, protocol={**spec.protocol, **fast_protocol(step_ms)})
+        out = Launch(LaunchConfig(spec, isolate=True, time_limit_s=time_limit, run_dir=run_dir)).run()
     finally:
         os.environ.clear()
         os.environ.update(env_keep)
@@ -108,7 +123,7 @@ def row(n: int, time_limit: float, cores: int, profile: bool) -> dict:
     cpu = sum(a["status"].get("cpu_run_s", a["status"].get("cpu_s", 0.0)) for a in run.agents.values())
     cpu_round_ms = 1000 * cpu / max(1, s["ticks"])
     floor = 4 * hop + cpu_round_ms / cores
-    return {"robots": n, "ticks": ticks, "ticks_per_s": ticks / span if span > 0 else None,
+    return {"robots": n, "step_ms": step_ms, "ceiling_per_s": 1000 / step_ms, "ticks": ticks, "ticks_per_s": ticks / span if span > 0 else None,
             "p50_ms": float(np.percentile(lat, 50)) if len(lat) else None,
             "p99_ms": float(np.percentile(lat, 99)) if len(lat) else None,
             "hop_ms": hop, "cpu_per_round_ms": cpu_round_ms, "floor_ms": floor,
@@ -117,20 +132,30 @@ def row(n: int, time_limit: float, cores: int, profile: bool) -> dict:
             "stopped_by": s["stopped_by"], "digest": s["digest"]}
 
 
+def fast_protocol(step_ms: float) -> dict:
+    """Round pacing at the robots' step; the hand-over lead in rounds kept
+    longer than a lease (ProtocolConfig's check), as many ms ahead as before."""
+    from dirac.protocol.config import ProtocolConfig
+
+    base = ProtocolConfig()
+    return {"round_ms": step_ms, "handover_lead": math.ceil(base.handover_lead * base.round_ms / step_ms)}
+
+
 def table(rows: list[dict]) -> list[str]:
-    head = "| robots | ticks | ticks/s | p50 ms | p99 ms | floor ms | p99/floor | hop ms | CPU/round ms | jobs | collisions | target |"
-    lines = [head, "|---" * 12 + "|"]
+    head = ("| robots | step ms | ceiling ticks/s | ticks | ticks/s | p50 ms | p99 ms | floor ms | p99/floor | hop ms "
+            "| CPU/round ms | msg/robot/tick | jobs | collisions | target |")
+    lines = [head, "|---" * 15 + "|"]
     for r in rows:
-        tgt = TARGETS.get(r["robots"])
+        tgt = TARGETS.get(r["robots"]) if r["step_ms"] == STEP_MS else None
         ok = ""
         if tgt is not None and r["ticks_per_s"] is not None:
             ok = f">= {tgt:g}/s: {'met' if r['ticks_per_s'] >= tgt else 'NOT met'}"
             if r["robots"] == 30 and r["p99_ms"] is not None:
                 ok += f"; p99 <= 3x floor: {'met' if r['p99_ms'] <= 3 * r['floor_ms'] else 'NOT met'}"
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"
-        lines.append(f"| {r['robots']} | {r['ticks']} | {f(r['ticks_per_s'], 2)} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
+        lines.append(f"| {r['robots']} | {r['step_ms']:g} | {r['ceiling_per_s']:g} | {r['ticks']} | {f(r['ticks_per_s'], 2)} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
                      f"{f(r['floor_ms'])} | {f(r['p99_ms'] / r['floor_ms'] if r['p99_ms'] else None, 2)} | "
-                     f"{f(r['hop_ms'], 3)} | {f(r['cpu_per_round_ms'])} | {r['jobs_done']}/{r['jobs']} | "
+                     f"{f(r['hop_ms'], 3)} | {f(r['cpu_per_round_ms'])} | {f(r['msg_per_robot_tick'])} | {r['jobs_done']}/{r['jobs']} | "
                      f"{r['collisions']} | {ok} |")
     return lines
 
@@ -153,20 +178,23 @@ def plot(rows: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = [r["robots"] for r in rows]
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    a.plot(n, [r["ticks_per_s"] or 0 for r in rows], "o-", label="ticks/s")
+    for step, mark in ((STEP_MS, "o-"), (FAST_STEP_MS, "^--")):
+        rs = [r for r in rows if r["step_ms"] == step]
+        n = [r["robots"] for r in rs]
+        a.plot(n, [r["ticks_per_s"] or 0 for r in rs], mark, label=f"ticks/s, {step:g} ms step")
+        b.plot(n, [r["p50_ms"] or 0 for r in rs], mark, label=f"p50, {step:g} ms step")
+        b.plot(n, [r["p99_ms"] or 0 for r in rs], mark, alpha=0.5, label=f"p99, {step:g} ms step")
+        b.plot(n, [r["floor_ms"] for r in rs], "k:", label=f"floor, {step:g} ms step")
+    a.axhline(1000 / STEP_MS, color="grey", lw=0.8, label=f"ceiling of a {STEP_MS:g} ms step")
     a.plot(list(TARGETS), list(TARGETS.values()), "r*", ms=10, label="target")
     a.set_xlabel("robot processes")
     a.set_ylabel("ticks/s")
-    a.legend()
-    b.plot(n, [r["p50_ms"] or 0 for r in rows], "o-", label="p50")
-    b.plot(n, [r["p99_ms"] or 0 for r in rows], "s-", label="p99")
-    b.plot(n, [r["floor_ms"] for r in rows], "k--", label="floor")
+    a.legend(fontsize=7)
     b.set_xlabel("robot processes")
     b.set_ylabel("tick latency, ms")
     b.set_yscale("log")
-    b.legend()
+    b.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(OUT / "process.png", dpi=110)
     plt.close(fig)
@@ -177,6 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="5, 10 and 30 robots only")
     ap.add_argument("--rows", help="comma-separated robot counts")
     ap.add_argument("--time-limit", type=float, default=40.0)
+    ap.add_argument("--no-fast", action="store_true", help=f"without the {FAST_STEP_MS:g} ms step rows")
     args = ap.parse_args(argv)
     if os.geteuid() != 0:
         print("process_bench: needs root (a private network namespace); skipped", file=sys.stderr)
@@ -185,10 +214,12 @@ def main(argv: list[str] | None = None) -> int:
     cores = os.cpu_count() or 1
     OUT.mkdir(parents=True, exist_ok=True)
     rows = []
-    for n in counts:
+    plan = [(n, STEP_MS) for n in counts] + [(n, FAST_STEP_MS) for n in FAST_ROWS if not args.no_fast]
+    for n, step in plan:
         t0 = time.perf_counter()
-        rows.append(row(n, args.time_limit, cores, profile=(n == 30)))
-        print(f"process_bench: {n} robots done in {time.perf_counter() - t0:.0f} s: {rows[-1]}", file=sys.stderr)
+        rows.append(row(n, args.time_limit, cores, profile=(n == 30 and step == STEP_MS), step_ms=step))
+        print(f"process_bench: {n} robots, {step:g} ms step, done in {time.perf_counter() - t0:.0f} s: {rows[-1]}",
+              file=sys.stderr)
     lines = table(rows)
     print("\n".join(lines))
     load = open("/proc/loadavg").read().split()[:3]

@@ -59,7 +59,10 @@ class Epochs:
             return []
         better = 0 <= s.candidate_id != s.leader_id and s.candidate_dist4 < s.leader_dist4
         self.better[z] = self.better.get(z, 0) + 1 if better else 0
-        if self.better[z] < self.cfg.hysteresis or now < self.grace_until or not self.confident(now):
+        if self.better[z] < self.cfg.hysteresis or now < self.grace_until:
+            return []
+        if not self.confident(now):  # a renaming put off: when it comes depends on timing
+            self.stats["unconfident_epochs"] += 1
             return []
         at = max(s.epoch, s.tick) + self.cfg.handover_lead  # (s.tick > s.epoch: it came late)
         return [self._name(z, s.candidate_id, now, handover=at)]

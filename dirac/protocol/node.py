@@ -35,7 +35,8 @@ from .voter import Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
 DECODED_KEPT = 32  # payloads remembered for byte-identical re-sends (Node.handle)
-TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs")
+TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs",
+          "unconfident_epochs")
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
 LEADER_GLOBAL = ("DIRAC_JOBS", "DIRAC_LEASE")
 SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_JOBS")
@@ -165,7 +166,7 @@ class Node(Handover):
                 self.super_term_seen = msg.term
             self.voter.on_heartbeat(msg, now)
             if self.super is not None and self.voter.elected != self.super.term:
-                self.super = None  # a newer super-leader: step down
+                self._drop_super()  # a newer super-leader: step down
             return []
         if topic == "DIRAC_SUPER_VOTE_REQUEST":
             return self.voter.on_request(msg, now)
@@ -190,7 +191,7 @@ class Node(Handover):
                     # heal's summaries (sweep seed 1458: its leases let its own
                     # old zone leader run rounds 23-26 again)
                     self.super_term_seen = max(self.super_term_seen, msg.term >> TERM_SHIFT)
-                    self.super = None
+                    self._drop_super()
                     return []
                 return self.super.on_summary(msg, now)
             if topic == "DIRAC_ELECTION":
@@ -301,6 +302,7 @@ class Node(Handover):
     def _maybe_become_super(self, now: float) -> None:
         v = self.voter
         if v.elected is not None and (self.super is None or self.super.term != v.elected):
+            self._drop_super()
             self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance)
 
     def on_move_done(self, tick: int, cell: Cell, ok: bool, now: float) -> list[Output]:
@@ -331,12 +333,12 @@ class Node(Handover):
             out += self.leading[z].on_timer(now)
         if self.super is not None:
             if self.voter.elected != self.super.term:
-                self.super = None
+                self._drop_super()
             else:
                 out += self.super.on_timer(now)
                 if self.super.abdicated:
                     self.voter.abdicate(now)
-                    self.super = None
+                    self._drop_super()
         return self._after(out, now)
 
     def _after(self, out: list[Output], now: float) -> list[Output]:
@@ -370,6 +372,8 @@ class Node(Handover):
         t["skipped_rounds"] += a["skipped"]
         for ldr in self.leading.values():
             self._add_timing(t, ldr)
+        if self.super is not None:
+            t["unconfident_epochs"] += self.super.stats["unconfident_epochs"]
         return t
 
     @staticmethod
@@ -378,6 +382,12 @@ class Node(Handover):
         t["exec_timeouts"] += ldr.stats["timeouts"]
         t["late_mandates"] += ldr.jobs.late_mandates
         t["late_jobs"] += ldr.jobs.late_jobs
+
+    def _drop_super(self) -> None:
+        """No longer the super-leader (its timing counters kept)."""
+        if self.super is not None:
+            self.timed["unconfident_epochs"] += self.super.stats["unconfident_epochs"]
+            self.super = None
 
     def _let_go(self, zone: int) -> ZoneLeader | None:
         """Stop leading ``zone`` (its counters kept)."""

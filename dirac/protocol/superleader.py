@@ -78,7 +78,7 @@ class SuperLeader(Epochs):
         self.outgoing: dict[int, tuple[int, int, int]] = {}
         self.outgoing_heard: dict[int, tuple[m.zone_summary_t, float]] = {}  # zone -> its outgoing leader's last summary
         self.beats = 0
-        self.stats = {"leader_changes": 0, "mandates": 0}
+        self.stats = {"leader_changes": 0, "mandates": 0, "unconfident_epochs": 0}
 
     def _next_id(self) -> int:
         self.seq += 1
