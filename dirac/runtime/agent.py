@@ -23,7 +23,7 @@ from hal import open_hal
 from ..protocol.jobs import path_cost
 from ..protocol.node import Node
 from ..protocol.planner import ZonePlanner
-from ..transport import lcm_url as default_lcm_url, open_transport
+from ..transport import dds_url, lcm_url as default_lcm_url, open_transport
 from ..world.distance import Distances
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
@@ -34,7 +34,7 @@ from .store import StateDir, dump
 
 def bus_url(transport: str, lcm_url: str | None) -> str:
     if transport == "dds":
-        return os.environ.get("DIRAC_DDS_URL", "dds://?domain=0")
+        return dds_url()
     return default_lcm_url(lcm_url)
 
 

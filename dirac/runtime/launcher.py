@@ -23,7 +23,7 @@ from typing import Callable
 import lcm
 
 from ..sim.faults import FaultPlan
-from ..transport import DEFAULT_URL
+from ..transport import DEFAULT_URL, dds_url
 from .clock import ready_count, write_go
 from .faults import ProcessFaults, check_plan
 from .mesh import UDPM_TTL1, Mesh
@@ -135,7 +135,9 @@ class Launch:
                        self.run_dir / "logs" / "logger.log", env=self._env())
             rec.start()
             self.extra.append(rec)
-        self._py("world", "dirac.runtime.world", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url).start()
+        watch = ["--watch-url", dds_url()] if self.cfg.transport == "dds" else []
+        self._py("world", "dirac.runtime.world", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url,
+                 *watch).start()
         agent_args = ["--hal", "sim", "--transport", self.cfg.transport, "--lcm-url", self.url,
                       "--config", sc, "--run-dir", rd] + ([] if self.cfg.fsync else ["--no-fsync"])
         for r in range(self.n):

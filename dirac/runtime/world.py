@@ -24,6 +24,7 @@ from ..protocol.io import Publish
 from ..sim.fleet import follow_timeout_ms
 from ..protocol.wire import DecodeError, decode, zone_channel
 from ..transport import lcm_url, open_transport
+from ..transport.split import Split
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
 from .scenario import load_spec
@@ -151,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--map", help="MovingAI .map (overrides the scenario's)")
     p.add_argument("--lcm-url", help="LCM URL (default: $LCM_DEFAULT_URL or udpm)")
     p.add_argument("--run-dir", required=True, help="start barrier, status and report")
+    p.add_argument("--watch-url", help="the fleet's bus when it is not the world's (e.g. dds://?domain=0)")
     p.add_argument("--go-timeout", type=float, default=300.0)
     args = p.parse_args(argv)
     spec = load_spec(args.scenario, map_override=args.map)
@@ -160,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     server = WorldServer(world, len(spec.layout))
     server._last_poll = []
     bus = open_transport(lcm_url(args.lcm_url))
+    if args.watch_url:  # the fleet on another bus (DDS): its traffic watched there
+        bus = Split(bus, open_transport(args.watch_url), [c for c in server.channels if c != CMD_CHANNEL])
     for ch in server.channels:
         bus.subscribe(ch)
     rt = Runtime("world", server, bus, Clock(), status_path=run_dir / "world.status.json",

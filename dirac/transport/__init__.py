@@ -43,9 +43,14 @@ def lcm_url(url: str | None = None) -> str:
     return url or os.environ.get("LCM_DEFAULT_URL") or DEFAULT_URL
 
 
+def dds_url() -> str:
+    """The fleet's Cyclone DDS URL: ``$DIRAC_DDS_URL``, else domain 0."""
+    return os.environ.get("DIRAC_DDS_URL", "dds://?domain=0")
+
+
 def open_transport(url: str = DEFAULT_URL) -> Transport:
     return backend(url)(url)
 
 
 __all__ = ["BACKENDS", "DEFAULT_URL", "Received", "Transport", "TransportError", "TransportStats",
-           "backend", "lcm_url", "open_transport"]
+           "backend", "dds_url", "lcm_url", "open_transport"]

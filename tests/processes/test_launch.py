@@ -64,8 +64,10 @@ def test_same_digest_twice_and_as_sim(first, tmp_path):
 
 
 def test_over_dds_the_same_digest_as_over_lcm(first, tmp_path):
-    """The fleet on Cyclone DDS (loopback), the world link on LCM: the same run."""
+    """The fleet on Cyclone DDS (loopback), the world link on LCM: the same
+    run, and the world's monitor watches the fleet on DDS (a renaming seen)."""
     out, _ = first
     dds = run_launch(tmp_path, "--transport", "dds")
     assert_clean(dds)
     assert dds["summary"]["digest"] == out["summary"]["digest"]
+    assert dds["summary"]["leader_changes"] == out["summary"]["leader_changes"] >= 1
