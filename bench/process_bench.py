@@ -204,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="5, 10 and 30 robots only")
     ap.add_argument("--rows", help="comma-separated robot counts")
-    ap.add_argument("--time-limit", type=float, default=40.0)
+    ap.add_argument("--time-limit", type=float, default=40.0, help="per row, at least 1.2 s per robot")
     ap.add_argument("--no-fast", action="store_true", help=f"without the {FAST_STEP_MS:g} ms step rows")
     args = ap.parse_args(argv)
     if os.geteuid() != 0:
@@ -217,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     plan = [(n, STEP_MS) for n in counts] + [(n, FAST_STEP_MS) for n in FAST_ROWS if not args.no_fast]
     for n, step in plan:
         t0 = time.perf_counter()
-        rows.append(row(n, args.time_limit, cores, profile=(n == 30 and step == STEP_MS), step_ms=step))
+        limit = max(args.time_limit, 1.2 * n)  # 100 processes take ~40 s of the 2 cores to start
+        rows.append(row(n, limit, cores, profile=(n == 30 and step == STEP_MS), step_ms=step))
         print(f"process_bench: {n} robots, {step:g} ms step, done in {time.perf_counter() - t0:.0f} s: {rows[-1]}",
               file=sys.stderr)
     lines = table(rows)
