@@ -48,8 +48,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 # 30 robots on 2 cores the defaults made 28 messages per robot per tick
 # instead of 12 (bench/process_bench.py). (Summaries every 200 ms instead
 # of 100 changed the digest: a timing dependence not yet found.)
+# Failure detection waits longer too: at 100 processes on 2 cores a heartbeat
+# can wait its turn for a second, and with the simulator's 800 ms the fleet
+# changed super-leader 18 times in 120 s (0/200 jobs done; with these 0
+# changes, 117/200).
 PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0,
-                    "retransmit_ms": 60.0, "resend_backoff": 4}
+                    "retransmit_ms": 60.0, "resend_backoff": 16,
+                    "confidence_ms": 2000.0, "election_ms": 3000.0, "leader_timeout_ms": 3000.0}
 
 
 def spec_of(args: argparse.Namespace) -> Spec:
