@@ -42,4 +42,15 @@ def open_hal(robot: int, spec: str, **kwargs) -> Hal:
     return backend(spec)(robot, spec, **kwargs)
 
 
-__all__ = ["BACKENDS", "Hal", "HalError", "Health", "MoveResult", "backend", "open_hal"]
+def hal_options(spec: str, scenario) -> dict:
+    """Keyword arguments for ``open_hal`` from a scenario (``dirac.runtime.scenario.Spec``):
+    the metric frame for a backend that needs one (all but ``sim``)."""
+    if spec.partition(":")[0] == "sim":
+        return {}
+    from .frame import CellFrame
+
+    g = scenario.grid
+    return {"frame": CellFrame.from_config(g.width, g.height, scenario.frame)}
+
+
+__all__ = ["BACKENDS", "Hal", "HalError", "Health", "MoveResult", "backend", "hal_options", "open_hal"]

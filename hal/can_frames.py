@@ -98,9 +98,12 @@ def bus_config(spec: str) -> dict:
 
 
 def open_bus(spec: str, robot: int | None = None, side: str = "host") -> can.BusABC:
-    """A bus; with ``robot``, filtered to that robot's frames from the other side."""
+    """A bus; with ``robot`` on SocketCAN, kernel-filtered to that robot's frames from
+    the other side. (Not on the others: python-can filters them in software, and a
+    ``recv(0)`` that meets a filtered frame returns None with more frames waiting,
+    so a drain would fall behind. Callers drop frames not theirs by id.)"""
     cfg = bus_config(spec)
-    if robot is not None:
+    if robot is not None and cfg["interface"] == "socketcan":
         mine = ("MoveStatus", "Pose", "Heartbeat", "Fault") if side == "host" else ("MoveCmd", "EStop")
         cfg["can_filters"] = [{"can_id": frame_id(n, robot), "can_mask": 0x1FFFFFFF, "extended": True} for n in mine]
     try:

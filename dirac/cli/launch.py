@@ -16,6 +16,7 @@ import signal
 import sys
 from pathlib import Path
 
+from ..runtime.hal_links import parse_hal_mix, parse_robot_faults
 from ..runtime.launcher import Launch, LaunchConfig
 from ..runtime.scenario import Spec
 from ..sim.faults import parse_faults
@@ -35,6 +36,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=float, default=120.0, metavar="S", help="wall seconds after the start (default 120)")
     p.add_argument("--run-dir", help="reports, logs and state dirs (default: a new temp dir)")
     p.add_argument("--png", metavar="FILE", help="a picture of the run (map, zones, leaders, paths)")
+    p.add_argument("--hal-mix", metavar="MIX", help="robots' links in id order, e.g. sim:20,can:5,mavlink:5 "
+                   "(CAN needs --isolate); each CAN/MAVLink robot gets an emulator process")
+    p.add_argument("--robot-fault", action="append", default=[], metavar="R:KIND:N",
+                   help="inject a fault into robot R's emulator (sim_backend.robot_faults), e.g. 3:stall:2")
     p.add_argument("--compare-sim", action="store_true",
                    help="also run the scenario in dirac sim and compare the digests")
 
@@ -56,9 +61,13 @@ def spec_of(args: argparse.Namespace) -> Spec:
 def launch(args: argparse.Namespace, progress=None) -> dict:
     if args.sweep:
         raise ValueError("--sweep is dirac sim's")
-    cfg = LaunchConfig(spec_of(args), parse_faults(args.faults), transport=args.transport, lcm_url=args.lcm_url,
+    spec = spec_of(args)
+    if getattr(args, "hal_mix", None):
+        spec.hals = parse_hal_mix(args.hal_mix, spec.roster)
+    cfg = LaunchConfig(spec, parse_faults(args.faults), transport=args.transport, lcm_url=args.lcm_url,
                        isolate=args.isolate, record=args.record, time_limit_s=args.time_limit,
-                       run_dir=Path(args.run_dir) if args.run_dir else None)
+                       run_dir=Path(args.run_dir) if args.run_dir else None,
+                       robot_faults=parse_robot_faults(getattr(args, "robot_fault", [])))
     return Launch(cfg, progress).run()
 
 

@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from hal import open_hal
+from hal import hal_options, open_hal
 
 from ..protocol.jobs import path_cost
 from ..protocol.node import Node
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     stable, incarnation = store.load(), store.bump()
     url = bus_url(args.transport, args.lcm_url)
     hal_spec = args.hal if ":" in args.hal or args.hal != "sim" else f"sim:{bus_url('lcm', args.lcm_url)}"
-    hal = open_hal(args.id, hal_spec)
+    hal = open_hal(args.id, hal_spec, **hal_options(hal_spec, spec))
     bus = open_transport(url)
     hal.wait_pose(60.0)
     # a first start is built before the epoch, as of time 0 (as the simulator does);
@@ -113,7 +113,8 @@ def profiled(rt: Runtime, robot: int) -> None:
 def _describe(node: Node, hal) -> dict:
     s = node.status()
     return {"tick": s["tick"], "cell": s["cell"], "job": s["job"], "leads": s["leads"], "super": s["super"],
-            "wire_dropped": s["dropped"], "hal_resent": getattr(hal, "resent", 0)}
+            "wire_dropped": s["dropped"], "hal_resent": getattr(hal, "resent", 0),
+            "hal_fault": hal.health().fault_code, "hal_faulted": getattr(hal, "faulted", "")}
 
 
 def report(node: Node, rt: Runtime) -> dict:

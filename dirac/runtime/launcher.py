@@ -26,6 +26,7 @@ from ..sim.faults import FaultPlan
 from ..transport import DEFAULT_URL
 from .clock import ready_count, write_go
 from .faults import ProcessFaults, check_plan
+from .hal_links import HalLinks
 from .mesh import UDPM_TTL1, Mesh
 from .netns import Namespace
 from .procs import Proc, stop_all
@@ -86,6 +87,7 @@ class LaunchConfig:
     run_dir: Path | None = None
     fsync: bool = True
     restart_pause_s: float = 0.0
+    robot_faults: dict = field(default_factory=dict)  # robot -> emulator faults ["stall:2", ...]
 
 
 class Launch:
@@ -104,6 +106,9 @@ class Launch:
         self.procs: dict[str, Proc] = {}
         self.extra: list[Proc] = []  # hub, logger
         self.epoch = 0.0
+        self.links = HalLinks(cfg.spec.hals or ["sim"] * self.n, self.run_dir, cfg.isolate, cfg.robot_faults)
+        if self.links.robots() and self.mesh_mode:
+            raise ValueError("CAN/MAVLink robots with partition faults: not supported (one namespace per process)")
 
     # ----------------------------------------------------------- processes
     def _prefix(self, name: str = "") -> list[str]:
@@ -112,7 +117,7 @@ class Launch:
         return self.ns.prefix(name) if isinstance(self.ns, Mesh) else self.ns.prefix()
 
     def _env(self) -> dict:
-        return {**os.environ, "PYTHONUNBUFFERED": "1", "LCM_DEFAULT_URL": self.url}
+        return {**os.environ, "PYTHONUNBUFFERED": "1", "LCM_DEFAULT_URL": self.url, **self.links.env()}
 
     def _py(self, name: str, module: str, *args: str) -> Proc:
         cmd = self._prefix(name) + [sys.executable, "-m", module, *args]
@@ -138,8 +143,11 @@ class Launch:
         self._py("world", "dirac.runtime.world", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url).start()
         agent_args = ["--hal", "sim", "--transport", self.cfg.transport, "--lcm-url", self.url,
                       "--config", sc, "--run-dir", rd] + ([] if self.cfg.fsync else ["--no-fsync"])
+        for r in self.links.robots():  # each CAN/MAVLink robot's emulator, the world's client for it
+            self._py(f"emu-{r}", "sim_backend.emulator", *self.links.emulator_args(r), "--world", self.url,
+                     "--config", sc, "--run-dir", rd).start()
         for r in range(self.n):
-            self._py(f"agent-{r}", "dirac.runtime.agent", "--id", str(r), *agent_args).start()
+            self._py(f"agent-{r}", "dirac.runtime.agent", "--id", str(r), *agent_args, *self.links.agent_args(r)).start()
         self._py("jobs", "dirac.runtime.jobs", "--scenario", sc, "--run-dir", rd, "--lcm-url", self.url,
                  "--transport", self.cfg.transport).start()
 
@@ -216,6 +224,7 @@ class Launch:
         wall = end - self.epoch
         agents = [p for n, p in self.procs.items() if n.startswith("agent-")]
         stop_all(agents)
+        stop_all([p for n, p in self.procs.items() if n.startswith("emu-")])
         stop_all([self.procs["jobs"]])
         stop_all([self.procs["world"]])
         run = ProcessRun(self.run_dir, spec, self.cfg.faults, self.n, (end - self.epoch) * 1000, faults.log)
@@ -225,7 +234,8 @@ class Launch:
                   "namespaces": "one per process, on a bridge" if self.mesh_mode else "one" if self.ns else "none",
                   "processes": self.n + 2, "agent_starts": sum(p.starts for p in agents),
                   "stopped_by": reason, "transport_dropped": run.transport_dropped(),
-                  "hal_repeats": run.world_report.get("repeats", 0), "run_dir": str(self.run_dir)})
+                  "hal_repeats": run.world_report.get("repeats", 0), "run_dir": str(self.run_dir),
+                  **({"hal": self.links.summary()} if self.links.robots() else {})})
         return {"summary": s, "fault_log": res.fault_log, "violations": res.violations, "run": run}
 
     def _monitor(self, faults: ProcessFaults) -> tuple[bool, str]:

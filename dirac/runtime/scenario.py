@@ -32,6 +32,8 @@ class Spec:
     max_ticks: int = 2000
     protocol: dict = field(default_factory=dict)  # ProtocolConfig overrides
     planner: dict = field(default_factory=dict)  # PlannerConfig.lifelong overrides
+    frame: dict = field(default_factory=dict)  # grid cell <-> metres (hal.frame.CellFrame.from_config)
+    hals: list[str] = field(default_factory=list)  # each robot's link: "sim" | "can" | "mavlink" (empty: all sim)
     grid: Grid | None = None
     layout: ZoneLayout | None = None
 
