@@ -83,3 +83,22 @@ else()
     "Java (javac + jar) not found: dirac_types.jar (for lcm-spy) is NOT built. "
     "Install a JDK (e.g. `make deps`, or apt-get install default-jdk-headless) and reinstall.")
 endif()
+
+# C for robot firmware: the CAN frames of hal/robot.dbc (the can HAL's), as
+# cantools generate_c_source writes them (pack/unpack, encode/decode per signal,
+# frame ids of robot 0: a robot ORs its id in). Compiled here, installed beside
+# the LCM headers (dirac_msgs/include/dirac_can.h, dirac_msgs/src/dirac_can.c).
+find_package(Python COMPONENTS Interpreter REQUIRED)
+set(DBC ${CMAKE_CURRENT_SOURCE_DIR}/hal/robot.dbc)
+set(CAN_GEN ${CMAKE_CURRENT_BINARY_DIR}/gen_can)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${DBC})
+add_custom_command(
+  OUTPUT ${CAN_GEN}/dirac_can.h ${CAN_GEN}/dirac_can.c
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CAN_GEN}
+  COMMAND ${Python_EXECUTABLE} -m cantools generate_c_source --database-name dirac_can -o ${CAN_GEN} ${DBC}
+  DEPENDS ${DBC}
+  VERBATIM)
+add_library(dirac_can_c STATIC ${CAN_GEN}/dirac_can.c)
+target_include_directories(dirac_can_c PUBLIC ${CAN_GEN})
+install(FILES ${CAN_GEN}/dirac_can.h DESTINATION dirac_msgs/include)
+install(FILES ${CAN_GEN}/dirac_can.c DESTINATION dirac_msgs/src)
