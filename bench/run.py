@@ -19,6 +19,7 @@ BENCHMARKS: tuple[str, ...] = (
     "fleet_bench",
     "scale_bench",
     "process_bench",  # robot processes in real time (root: namespaces)
+    "hal_bench",  # one command -> done through each HAL link, beside the link's round trip
     "sweep_bench",  # 10,000 seeds: ~2 h on 2 cores (--quick: 500)
 )
 

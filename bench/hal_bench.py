@@ -1,0 +1,371 @@
+"""HAL latency: one command -> its outcome through each link, beside the
+link's own round trip measured the same way (the same processes' side of
+the link, a ping-pong of one small message):
+
+* sim      -- hal.sim over LCM udpm to a dirac-world process; peer: an LCM ping-pong
+* can-udp  -- hal.can over python-can udp_multicast to a dirac-robot-emulator
+              process; peer: a CAN frame echoed by a process on the same bus
+* can-virt -- hal.can over python-can virtual to the emulator in a thread of
+              this process; peer: a frame echoed by a thread
+* mavlink  -- hal.mavlink over signed MAVLink 2 on UDP 127.0.0.1 to a
+              dirac-robot-emulator process; peer: a signed PING answered by a process
+
+The command is a wait (the robot's own cell): the command path without travel
+time (a move adds the robot's step time). Multicast rows run inside a private
+network namespace (root); without root they are skipped. Writes
+bench/out/hal.{json,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "bench" / "out"
+sys.path.insert(0, str(ROOT))
+
+LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
+CAN_BUS = "udp_multicast:239.74.163.2"
+
+LCM_ECHO = textwrap.dedent("""
+    import sys, time
+    from dirac.transport import open_transport
+    bus = open_transport(sys.argv[1]); bus.subscribe("HALB_PING")
+    print("ready", flush=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        for r in bus.receive(0.5):
+            bus.publish("HALB_PONG", r.data)
+""")
+CAN_ECHO = textwrap.dedent("""
+    import sys, time, can
+    from hal.can_frames import open_bus
+    bus = open_bus(sys.argv[1]); print("ready", flush=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        m = bus.recv(0.5)
+        if m is not None and m.arbitration_id == 0x7F0001:
+            bus.send(can.Message(arbitration_id=0x7F0002, data=m.data, is_extended_id=True))
+""")
+MAV_ECHO = textwrap.dedent("""
+    import sys, time
+    from hal.mavlink_link import connect, drain, load_key
+    conn = connect(sys.argv[1], 9, load_key(key_file=sys.argv[2])); print("ready", flush=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        conn.select(0.5)
+        for m in drain(conn):
+            if m.get_type() == "PING" and m.target_system == 0:
+                conn.mav.ping_send(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent())
+""")
+
+
+def pct(xs: list[float]) -> dict:
+    a = np.asarray(xs) * 1000.0  # ms
+    return {"n": len(xs), "p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "mean": float(a.mean())}
+
+
+def spawn(prefix: list[str], args: list[str], log: Path) -> subprocess.Popen:
+    p = subprocess.Popen([*prefix, sys.executable, *args], stdout=subprocess.PIPE, stderr=open(log, "ab"),
+                         text=True, start_new_session=True, cwd=ROOT,
+                         env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"})
+    return p
+
+
+def await_line(p: subprocess.Popen, timeout: float = 30.0) -> None:
+    r, _, _ = select.select([p.stdout], [], [], timeout)
+    if not r or not p.stdout.readline():
+        raise RuntimeError("a bench peer did not start")
+
+
+def stop(procs) -> None:
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, 15)
+    for p in procs:
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, 9)
+
+
+def wait_result(hal, fds: list[int], timeout_s: float = 2.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if fds:
+            select.select(fds, [], [], 0.002)
+        else:
+            time.sleep(0.0001)
+        now = time.monotonic() * 1000
+        got = hal.poll(now)
+        if got:
+            return got
+        hal.on_timer(now)
+    return None
+
+
+def command_latency(hal, n: int) -> list[float]:
+    cell = hal.pose()
+    fd = hal.fileno()
+    fds = [fd] if fd is not None else []
+    out = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        hal.command(k, cell, time.monotonic() * 1000)
+        got = wait_result(hal, fds)
+        if got:
+            out.append(time.perf_counter() - t0)
+    return out
+
+
+# ----------------------------------------------------------------- peers
+def lcm_rtt(n: int) -> list[float]:
+    import dirac_msgs as m
+    from dirac.transport import open_transport
+
+    bus = open_transport(LCM_URL)
+    bus.subscribe("HALB_PONG")
+    t = m.tick_t()
+    out = []
+    for k in range(n):
+        t.tick = k
+        t0 = time.perf_counter()
+        bus.publish("HALB_PING", t.encode())
+        end = time.monotonic() + 1
+        while time.monotonic() < end:
+            if bus.receive(0.05):
+                out.append(time.perf_counter() - t0)
+                break
+    bus.close()
+    return out
+
+
+def can_rtt(bus, n: int) -> list[float]:
+    import can
+
+    out = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        bus.send(can.Message(arbitration_id=0x7F0001, data=k.to_bytes(4, "little"), is_extended_id=True))
+        end = time.monotonic() + 1
+        while time.monotonic() < end:
+            m = bus.recv(0.05)
+            if m is not None and m.arbitration_id == 0x7F0002:
+                out.append(time.perf_counter() - t0)
+                break
+    return out
+
+
+def mavlink_rtt(url: str, key_file: str, n: int) -> list[float]:
+    from hal.mavlink_link import connect, drain, load_key
+
+    conn = connect(url, 255, load_key(key_file=key_file))
+    out = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        conn.mav.ping_send(k, k, 0, 0)
+        end = time.monotonic() + 1
+        done = False
+        while time.monotonic() < end and not done:
+            conn.select(0.05)
+            done = any(m.get_type() == "PING" and m.seq == k for m in drain(conn))
+        if done:
+            out.append(time.perf_counter() - t0)
+    conn.close()
+    return out
+
+
+# ----------------------------------------------------------------- rows
+def world_run_dir(tmp: Path) -> Path:
+    from dirac.controller import JobSpec  # noqa: F401  (the scenario's type)
+    from dirac.runtime.scenario import Spec, write_spec
+
+    spec = Spec(map=None, zones="1x1", overlap=1, starts=[31], jobs=[], step_ms=100.0).resolve()
+    write_spec(tmp / "scenario.json", spec)
+    return tmp
+
+
+def rows_in_namespace(n: int, tmp: Path) -> list[dict]:
+    from dirac.runtime.clock import ready_count, write_go
+    from dirac.runtime.netns import Namespace
+    from hal.can import CanHal
+    from hal.frame import CellFrame
+    from hal.sim import SimHal
+
+    rows = []
+    with Namespace(f"dirac-halbench-{os.getpid()}") as ns:
+        pre = ns.prefix()
+        # this process joins the namespace for its own sockets: setns via a child is
+        # not possible from Python, so the HAL side runs as a child process too
+        code = textwrap.dedent(f"""
+            import json, sys, time
+            sys.path.insert(0, {str(ROOT)!r})
+            from bench.hal_bench import command_latency, lcm_rtt, can_rtt, pct
+            from hal.frame import CellFrame
+            kind, n = sys.argv[1], int(sys.argv[2])
+            if kind == "sim":
+                from hal.sim import SimHal
+                hal = SimHal(0, "sim", url={LCM_URL!r}); hal.wait_pose(30)
+                res = {{"cmd": command_latency(hal, n), "rtt": lcm_rtt(n)}}
+            else:
+                from hal.can import CanHal
+                from hal.can_frames import open_bus
+                hal = CanHal(0, {CAN_BUS!r}, frame=CellFrame(30, 30)); hal.wait_pose(30)
+                res = {{"cmd": command_latency(hal, n)}}
+                hal.close()
+                res["rtt"] = can_rtt(open_bus({CAN_BUS!r}), n)
+            print(json.dumps(res))
+        """)
+        # sim: a dirac-world process, started and given its epoch
+        (tmp / "world").mkdir()
+        rd = world_run_dir(tmp / "world")
+        world = spawn(pre, ["-m", "dirac.runtime.world", "--scenario", str(rd / "scenario.json"), "--run-dir", str(rd),
+                            "--lcm-url", LCM_URL], tmp / "world.log")
+        echo = spawn(pre, ["-c", LCM_ECHO, LCM_URL], tmp / "lcm-echo.log")
+        try:
+            await_line(echo)
+            end = time.monotonic() + 60
+            while ready_count(rd) < 1 and time.monotonic() < end:
+                time.sleep(0.05)
+            write_go(rd, time.monotonic() + 0.1)
+            rows.append(measure(pre, code, "sim", n, "LCM udpm, dirac-world process", "LCM ping-pong"))
+        finally:
+            stop([world, echo])
+        emu = spawn(pre, ["-m", "sim_backend.emulator", "--id", "0", "--can", CAN_BUS, "--cell", "31",
+                          "--run-dir", str(tmp)], tmp / "can-emu.log")
+        echo = spawn(pre, ["-c", CAN_ECHO, CAN_BUS], tmp / "can-echo.log")
+        try:
+            await_line(echo)
+            rows.append(measure(pre, code, "can", n, "python-can udp_multicast, emulator process",
+                                "CAN frame echo"))
+        finally:
+            stop([emu, echo])
+    return rows
+
+
+def measure(pre, code, kind, n, link, peer) -> dict:
+    r = subprocess.run([*pre, sys.executable, "-c", code, kind, str(n)], capture_output=True, text=True,
+                       timeout=300, cwd=ROOT)
+    if r.returncode != 0:
+        raise RuntimeError(f"{kind}: {r.stderr[-500:]}")
+    res = json.loads(r.stdout.splitlines()[-1])
+    return {"link": {"sim": "sim", "can": "can-udp"}[kind], "path": link, "peer": peer,
+            "cmd": pct(res["cmd"]), "rtt": pct(res["rtt"])}
+
+
+def row_virtual(n: int) -> dict:
+    import can
+
+    from hal.can import CanHal
+    from hal.can_frames import open_bus
+    from hal.frame import CellFrame
+    from sim_backend.body import FreeBody
+    from sim_backend.can_robot import CanRobot
+
+    frame, name = CellFrame(30, 30), f"virtual:halbench-{os.getpid()}"
+    robot = CanRobot(0, open_bus(name, 0, "robot"), FreeBody(0, 31, frame), frame)
+    echo_bus, stop_ev = open_bus(name), threading.Event()
+
+    def firmware():  # the emulator and an echo, on the same thread, as fast as it goes
+        while not stop_ev.is_set():
+            robot.step()
+            m = echo_bus.recv(0.0002)
+            if m is not None and m.arbitration_id == 0x7F0001:
+                echo_bus.send(can.Message(arbitration_id=0x7F0002, data=m.data, is_extended_id=True))
+
+    th = threading.Thread(target=firmware, daemon=True)
+    th.start()
+    try:
+        hal = CanHal(0, name, frame=frame)
+        hal.wait_pose(10)
+        cmd = command_latency(hal, n)
+        hal.close()
+        peer = open_bus(name)
+        rtt = can_rtt(peer, n)
+        peer.shutdown()
+    finally:
+        stop_ev.set()
+        th.join(5)
+        robot.bus.shutdown()
+        echo_bus.shutdown()
+    return {"link": "can-virt", "path": "python-can virtual, emulator thread", "peer": "CAN frame echo (thread)",
+            "cmd": pct(cmd), "rtt": pct(rtt)}
+
+
+def row_mavlink(n: int, tmp: Path) -> dict:
+    from dirac.runtime.hal_links import free_udp_port
+    from hal.frame import CellFrame
+    from hal.mavlink import MavlinkHal
+
+    key = tmp / "mavlink.key"
+    key.write_bytes(os.urandom(32))
+    p1, p2 = free_udp_port(), free_udp_port()
+    emu = spawn([], ["-m", "sim_backend.emulator", "--id", "0", "--mavlink", f"udpin:127.0.0.1:{p1}", "--key-file",
+                     str(key), "--cell", "31", "--run-dir", str(tmp)], tmp / "mav-emu.log")
+    echo = spawn([], ["-c", MAV_ECHO, f"udpin:127.0.0.1:{p2}", str(key)], tmp / "mav-echo.log")
+    try:
+        await_line(echo)
+        hal = MavlinkHal(0, f"mavlink:udpout:127.0.0.1:{p1}", frame=CellFrame(30, 30), key_file=str(key))
+        hal.wait_pose(30)
+        cmd = command_latency(hal, n)
+        hal.close()
+        rtt = mavlink_rtt(f"udpout:127.0.0.1:{p2}", str(key), n)
+    finally:
+        stop([emu, echo])
+    return {"link": "mavlink", "path": "MAVLink 2 signed, UDP 127.0.0.1, emulator process",
+            "peer": "signed PING answered", "cmd": pct(cmd), "rtt": pct(rtt)}
+
+
+def table(rows: list[dict]) -> list[str]:
+    out = ["| link | path | command -> done p50 / p99 (ms) | peer | link RTT p50 / p99 (ms) | p50 ratio |",
+           "|---|---|---:|---|---:|---:|"]
+    for r in rows:
+        c, t = r["cmd"], r["rtt"]
+        out.append(f"| {r['link']} | {r['path']} | {c['p50']:.2f} / {c['p99']:.2f} (n={c['n']}) | {r['peer']} | "
+                   f"{t['p50']:.2f} / {t['p99']:.2f} (n={t['n']}) | {c['p50'] / t['p50']:.1f}x |")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="50 commands per link (default 300)")
+    ap.add_argument("--n", type=int)
+    args = ap.parse_args(argv)
+    n = args.n or (50 if args.quick else 300)
+    rows, notes = [], []
+    with tempfile.TemporaryDirectory(prefix="dirac-halbench-") as d:
+        tmp = Path(d)
+        from dirac.runtime.netns import can_isolate
+
+        why = can_isolate()
+        if why is None:
+            rows += rows_in_namespace(n, tmp)
+        else:
+            notes.append(f"sim and can-udp rows skipped: {why} (multicast only inside a private namespace)")
+        rows.append(row_virtual(n))
+        rows.append(row_mavlink(n, tmp))
+    md = ["# HAL latency: one command -> done, per link", "",
+          f"{n} wait commands per link (no travel time), one at a time; beside each, the link's own round trip "
+          "between the same two sides. 2 shared cores; p50/p99 in ms.", "", *table(rows), "", *notes]
+    print("\n".join(md))
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "hal.md").write_text("\n".join(md) + "\n")
+    (OUT / "hal.json").write_text(json.dumps({"n": n, "rows": rows, "notes": notes}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
