@@ -91,11 +91,24 @@ class HalLinks:
     def env(self) -> dict:
         return {"DIRAC_MAVLINK_KEY_FILE": str(self.key_file)} if self.ports else {}
 
-    def summary(self) -> dict:
-        reports = {}
+    def reports(self) -> dict[str, dict | None]:
+        """Each emulator's report (RUN_DIR/emulator-N.json; None: it wrote none)."""
+        out = {}
         for r in self.robots():
             try:
-                reports[str(r)] = json.loads((self.run_dir / f"emulator-{r}.json").read_text())
+                out[str(r)] = json.loads((self.run_dir / f"emulator-{r}.json").read_text())
             except (OSError, ValueError):
-                reports[str(r)] = None
-        return {"links": dict(sorted(Counter(self.kinds).items())), "emulators": reports}
+                out[str(r)] = None
+        return out
+
+    def summary(self) -> dict:
+        """Counts for the run's summary (the full reports: :meth:`reports`)."""
+        emus = {}
+        for r, rep in self.reports().items():
+            if rep is None:
+                emus[r] = None
+                continue
+            e = {"commands": len(rep["executed"]), **{k: rep[k] for k in ("repeats", "dropped", "refused")}}
+            e.update({k: rep[k] for k in ("fired", "dead", "stalled", "signing") if rep.get(k)})
+            emus[r] = e
+        return {"links": dict(sorted(Counter(self.kinds).items())), "emulators": emus}

@@ -236,7 +236,8 @@ class Launch:
                   "stopped_by": reason, "transport_dropped": run.transport_dropped(),
                   "hal_repeats": run.world_report.get("repeats", 0), "run_dir": str(self.run_dir),
                   **({"hal": self.links.summary()} if self.links.robots() else {})})
-        return {"summary": s, "fault_log": res.fault_log, "violations": res.violations, "run": run}
+        return {"summary": s, "fault_log": res.fault_log, "violations": res.violations, "run": run,
+                "hal": self.links.reports()}
 
     def _monitor(self, faults: ProcessFaults) -> tuple[bool, str]:
         limit = self.epoch + self.cfg.time_limit_s

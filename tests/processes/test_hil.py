@@ -57,8 +57,8 @@ def test_mixed_fleet_finishes_clean_as_in_sim(tmp_path):
     s = out["summary"]
     assert s["hal"]["links"] == {"can": 2, "mavlink": 2, "sim": 4}
     assert s["digest"] == sim_digest()  # the links change nothing the protocol decides
-    emus = s["hal"]["emulators"]
-    assert sorted(emus) == ["4", "5", "6", "7"]
+    emus = out["hal"]
+    assert sorted(emus) == sorted(s["hal"]["emulators"]) == ["4", "5", "6", "7"]
     assert_each_command_once(emus)
     for r, e in emus.items():
         assert len(e["executed"]) >= s["ticks"] - 1, r  # a command per tick reached the robot
@@ -78,7 +78,7 @@ def test_faults_on_the_links(tmp_path):
     s = out["summary"]
     assert (s["collisions"], s["jobs_lost"], s["jobs_duplicated"]) == (0, 0, 0)
     assert out["violations"] == {}
-    emus = s["hal"]["emulators"]
+    emus = out["hal"]
     assert emus["4"]["stalled"] and emus["6"]["dead"]
     assert sorted(emus["5"]["fired"]) == ["drop-tx:2", "dup-rx:4"]
     assert sorted(emus["7"]["fired"]) == ["drop-rx:2", "dup-tx:3"]
