@@ -72,8 +72,7 @@ class MavlinkHal(Hal):
         while time.monotonic() < end and not (self.armed and self.xy is not None and self.last_heard > 0):
             self._gcs_beat()
             if self.last_heard > 0 and not self.armed and time.monotonic() >= next_arm:
-                self.conn.mav.command_long_send(self.target_system, self.target_component,
-                                                mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                self._arm()
                 next_arm = time.monotonic() + 0.3
             self.conn.select(0.05)
             self._take()
@@ -83,6 +82,10 @@ class MavlinkHal(Hal):
         if not self.armed or self.xy is None:
             raise HalError(f"robot {self.robot}: vehicle heard but not armed / no LOCAL_POSITION_NED")
         return self.pose()
+
+    def _arm(self) -> None:
+        self.conn.mav.command_long_send(self.target_system, self.target_component,
+                                        mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
 
     def _gcs_beat(self) -> None:
         t = _ms()
@@ -94,6 +97,8 @@ class MavlinkHal(Hal):
     def command(self, tick: int, cell: int, now: float) -> None:
         if self.faulted:
             return
+        if not self.armed:  # disarmed by its GCS failsafe while we were quiet (the start barrier)
+            self._arm()
         x, y = self.frame.to_metres(cell)
         self.pending[tick] = [cell, x, y, now, None]
         self._send_target(tick)

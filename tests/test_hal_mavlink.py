@@ -169,6 +169,24 @@ def test_gcs_failsafe_holds_the_rover(rovers):
     assert not r.rover.armed and r.body.move is None and r.body.pose() == 0
 
 
+def test_rearms_a_rover_its_failsafe_disarmed(rovers):
+    """A HAL quiet for a while (an agent at the start barrier): the rover's
+    failsafe disarms it; the first command arms it again, then moves."""
+    r = rovers(gcs_timeout_ms=200)
+    hal = connect(r)
+    hal.wait_pose(5.0)
+    time.sleep(0.5)
+    assert not r.rover.armed
+    pump(hal, 0.1)
+    assert not hal.armed  # its heartbeat says so
+    got = []
+    for k, cell in enumerate(PATH):  # no wait_pose: the runtime just commands
+        hal.command(k, cell, time.monotonic() * 1000)
+        got += pump(hal, 2.0, until=lambda: not hal.pending)
+    assert triples(got) == [(k, c, True) for k, c in enumerate(PATH)] and r.rover.armed
+    hal.close()
+
+
 def test_urls_and_keys():
     with pytest.raises(MavlinkError, match="127.0.0.1"):
         open_hal(1, "mavlink:udpout:10.0.0.1:14550", frame=FRAME)
