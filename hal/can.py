@@ -12,8 +12,8 @@ repeated status is ignored): the agent never believes a move that did not
 happen.
 
 Supervision: no Heartbeat for ``heartbeat_timeout_ms`` is a LINK fault; a
-move accepted but not finished within ``move_timeout_ms`` is a STALL
-fault. Either way the HAL sends an EStop, reports the robot faulty in
+move not finished ``move_timeout_ms`` after the robot accepted it (or after
+it was first sent, if never answered) is a STALL fault. Either way the HAL sends an EStop, reports the robot faulty in
 ``health()`` and reports no outcome from then on: where a robot that went
 silent mid-move stands is unknown, so its zone keeps the cells it may hold
 blocked (the protocol's exec timeout) rather than hear a guess.
@@ -108,7 +108,9 @@ class CanHal(Hal):
         name, _, s = d
         if name == "Heartbeat":
             self.last_heard = _ms()
-            self.battery, self.fault_code, self.state = s["Battery"] / 100.0, s["FaultCode"] or self.fault_code, s["State"]
+            self.battery, self.state = s["Battery"] / 100.0, s["State"]
+            if not self.faulted:  # our own verdict (stall, link) stands over the robot's (e-stop)
+                self.fault_code = s["FaultCode"]
             if s["HasSeq"]:
                 self.robot_seq = s["LastSeq"]
         elif name == "Pose":
@@ -143,7 +145,7 @@ class CanHal(Hal):
         if t - self.last_heard > self.heartbeat_timeout_ms and self.last_heard > 0:
             return self._give_up(cf.F_LINK, "heartbeat lost")
         for seq, p in list(self.pending.items()):
-            if p[4] is not None and t - p[4] > self.move_timeout_ms:
+            if t - (p[4] or p[3]) > self.move_timeout_ms:  # taken and not finished, or never answered
                 return self._give_up(cf.F_STALL, f"move seq {seq} not finished in {self.move_timeout_ms:.0f} ms")
             if now - p[2] >= self.retransmit_ms:
                 p[2] = now

@@ -16,8 +16,10 @@ moves a rover once); it is done when ``LOCAL_POSITION_NED`` is within
 ``tolerance_m`` of the target, failed when the vehicle's echo for the tick
 gives it up (its own spot instead).
 
-Supervision: no vehicle heartbeat for ``heartbeat_timeout_ms``, or a move
-not done ``move_timeout_ms`` after the vehicle took it: a fault. The HAL
+Supervision: no vehicle heartbeat for ``heartbeat_timeout_ms`` (2.5 s: two
+missed beats of a 1 Hz autopilot), or a move not done ``move_timeout_ms``
+after the vehicle took it (or after it was first sent, if never taken): a
+fault. The HAL
 disarms the rover (it stops), reports the fault in ``health()`` and no
 outcome from then on (where the rover stands is unknown: the zone keeps
 its cells blocked). Signing: see ``hal.mavlink_link``.
@@ -41,7 +43,7 @@ def _ms() -> float:
 
 class MavlinkHal(Hal):
     def __init__(self, robot: int, spec: str, frame: CellFrame | None = None, key: bytes | str | None = None,
-                 key_file: str | None = None, retransmit_ms: float = 60.0, heartbeat_timeout_ms: float = 1000.0,
+                 key_file: str | None = None, retransmit_ms: float = 60.0, heartbeat_timeout_ms: float = 2500.0,
                  move_timeout_ms: float = 5000.0, tolerance_m: float | None = None) -> None:
         super().__init__(robot, spec)
         if frame is None:
@@ -56,7 +58,7 @@ class MavlinkHal(Hal):
         self.retransmit_ms, self.heartbeat_timeout_ms, self.move_timeout_ms = \
             retransmit_ms, heartbeat_timeout_ms, move_timeout_ms
         self.target_system = self.target_component = 0
-        self.pending: dict[int, list] = {}  # tick -> [cell, x, y, last sent, taken at]
+        self.pending: dict[int, list] = {}  # tick -> [cell, x, y, last sent, taken at, first sent]
         self.results: list[MoveResult] = []
         self.xy: tuple[float, float] | None = None
         self.armed = False
@@ -100,11 +102,11 @@ class MavlinkHal(Hal):
         if not self.armed:  # disarmed by its GCS failsafe while we were quiet (the start barrier)
             self._arm()
         x, y = self.frame.to_metres(cell)
-        self.pending[tick] = [cell, x, y, now, None]
+        self.pending[tick] = [cell, x, y, now, None, _ms()]
         self._send_target(tick)
 
     def _send_target(self, tick: int) -> None:
-        _, x, y, _, _ = self.pending[tick]
+        _, x, y = self.pending[tick][:3]
         self.conn.mav.set_position_target_local_ned_send(
             tick % TICK_MOD, self.target_system, self.target_component, mav.MAV_FRAME_LOCAL_NED, POSITION_ONLY,
             x, y, 0.0, 0, 0, 0, 0, 0, 0, 0, 0)
@@ -180,10 +182,9 @@ class MavlinkHal(Hal):
         if t - self.last_heard > self.heartbeat_timeout_ms and self.last_heard > 0:
             return self._give_up(F_LINK, "heartbeat lost")
         for tick, p in list(self.pending.items()):
-            if p[4] is not None:
-                if t - p[4] > self.move_timeout_ms:
-                    return self._give_up(F_STALL, f"tick {tick}: not at the target {self.move_timeout_ms:.0f} ms on")
-            elif now - p[3] >= self.retransmit_ms:
+            if t - (p[4] or p[5]) > self.move_timeout_ms:  # taken and not reached, or never taken
+                return self._give_up(F_STALL, f"tick {tick}: not at the target {self.move_timeout_ms:.0f} ms on")
+            if p[4] is None and now - p[3] >= self.retransmit_ms:
                 p[3] = now
                 self._send_target(tick)
                 self.resent += 1

@@ -178,3 +178,12 @@ def test_socketcan(fault):
     else:
         assert cells_of(got) == [(k, c, True) for k, c in enumerate(PATH)]
         assert [e[1:] for e in robot.executed] == list(enumerate(PATH))
+
+
+def test_a_command_never_answered_is_a_stall():
+    hal, robot, body = pair(move_timeout_ms=200)
+    pump(hal, robot, 1.0, until=lambda: hal.cell is not None and hal.last_heard > 0)
+    robot.faults = FaultPlan.parse([f"drop-rx:{k}" for k in range(1, 200)])  # every command frame lost
+    hal.command(0, 1, time.monotonic() * 1000)
+    assert pump(hal, robot, 0.5) == [] and hal.faulted and hal.health().fault_code == cf.F_STALL
+    assert body.pose() == 0 and robot.executed == [] and hal.resent >= 2
