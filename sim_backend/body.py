@@ -74,7 +74,8 @@ class FreeBody(Hal):
         return self.move[3] if self.move else float("inf")
 
     def stop(self) -> None:
-        self.move = None  # a move cut short: the robot is still on its cell (a grid robot)
+        """Nothing new is started by the caller; the step under way completes (a grid
+        robot stops on a cell, never between two: as the world's robot does)."""
 
 
 def body_xy(body: Hal, frame: CellFrame, now: float) -> tuple[float, float]:

@@ -159,23 +159,30 @@ def test_dead_link_is_a_fault_and_nothing_more_is_reported(rovers):
 
 
 def test_gcs_failsafe_holds_the_rover(rovers):
-    r = rovers(speed=0.5, gcs_timeout_ms=200)  # a 4 s move
+    """The GCS goes silent mid-move: the rover finishes the step under way (a
+    grid robot stops on a cell), disarms, and takes no target after."""
+    r = rovers(speed=2.5, gcs_timeout_ms=700)  # a 0.8 s move
     hal = connect(r)
     hal.wait_pose(5.0)
     hal.command(0, 1, time.monotonic() * 1000)
-    pump(hal, 0.2)
-    hal.close()  # the GCS goes silent mid-move
-    time.sleep(0.6)
-    assert not r.rover.armed and r.body.move is None and r.body.pose() == 0
+    pump(hal, 0.1)
+    hal.close()
+    time.sleep(1.5)
+    assert not r.rover.armed and r.body.move is None and r.body.pose() == 1
+    gcs = connect(r, move_timeout_ms=60000)
+    gcs.conn.mav.set_position_target_local_ned_send(1, 0, 0, 1, 3576, *FRAME.to_metres(2), 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    time.sleep(0.3)
+    assert r.rover.refused == 1 and r.rover.executed == [(0, 1)] and r.body.pose() == 1
+    gcs.close()
 
 
 def test_rearms_a_rover_its_failsafe_disarmed(rovers):
     """A HAL quiet for a while (an agent at the start barrier): the rover's
     failsafe disarms it; the first command arms it again, then moves."""
-    r = rovers(gcs_timeout_ms=200)
+    r = rovers(gcs_timeout_ms=700)  # beyond the HAL's 500 ms GCS heartbeat
     hal = connect(r)
     hal.wait_pose(5.0)
-    time.sleep(0.5)
+    time.sleep(1.2)
     assert not r.rover.armed
     pump(hal, 0.1)
     assert not hal.armed  # its heartbeat says so
