@@ -12,8 +12,12 @@ the link, a ping-pong of one small message):
 
 The command is a wait (the robot's own cell): the command path without travel
 time (a move adds the robot's step time). Multicast rows run inside a private
-network namespace (root); without root they are skipped. Writes
-bench/out/hal.{json,md}.
+network namespace (root); without root they are skipped.
+
+Then (not with --quick; root) the paper's experiment with a mixed fleet,
+``dirac launch --paper --agents 30 --jobs 50 --hal-mix sim:20,can:5,mavlink:5
+--isolate``: jobs done, lost, collisions, ticks/s, beside the same launch
+with 30 sim robots. Writes bench/out/hal.{json,md}.
 """
 
 from __future__ import annotations
@@ -329,6 +333,34 @@ def row_mavlink(n: int, tmp: Path) -> dict:
             "peer": "signed PING answered", "cmd": pct(cmd), "rtt": pct(rtt)}
 
 
+FLEET = ["launch", "--paper", "--agents", "30", "--jobs", "50", "--zones", "3x3", "--job-spread", "skewed",
+         "--seed", "0", "--isolate", "--time-limit", "300"]
+FLEET_KEYS = ("jobs_done", "jobs_published", "jobs_lost", "jobs_duplicated", "collisions", "ticks", "wall_s",
+              "ticks_per_s", "digest")
+
+
+def fleet_rows(tmp: Path) -> list[dict]:
+    from dirac.cli import build_parser
+    from dirac.cli.launch import launch
+
+    rows = []
+    for mix in ("sim:30", "sim:20,can:5,mavlink:5"):
+        print(f"hal_bench: dirac launch of the paper's experiment, --hal-mix {mix} ...", file=sys.stderr, flush=True)
+        args = build_parser().parse_args([*FLEET, "--hal-mix", mix, "--run-dir", str(tmp / mix.replace(",", "_"))])
+        s = launch(args)["summary"]
+        rows.append({"mix": mix, **{k: s[k] for k in FLEET_KEYS}})
+    return rows
+
+
+def fleet_table(rows: list[dict]) -> list[str]:
+    out = ["| links | jobs done | lost | duplicated | collisions | ticks | wall s | ticks/s | digest |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        out.append(f"| {r['mix']} | {r['jobs_done']}/{r['jobs_published']} | {r['jobs_lost']} | {r['jobs_duplicated']} | "
+                   f"{r['collisions']} | {r['ticks']} | {r['wall_s']:.1f} | {r['ticks_per_s']:.2f} | {r['digest'][:12]} |")
+    return out
+
+
 def table(rows: list[dict]) -> list[str]:
     out = ["| link | path | command -> done p50 / p99 (ms) | peer | link RTT p50 / p99 (ms) | p50 ratio |",
            "|---|---|---:|---|---:|---:|"]
@@ -345,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n", type=int)
     args = ap.parse_args(argv)
     n = args.n or (50 if args.quick else 300)
-    rows, notes = [], []
+    rows, notes, fleet = [], [], []
     with tempfile.TemporaryDirectory(prefix="dirac-halbench-") as d:
         tmp = Path(d)
         from dirac.runtime.netns import can_isolate
@@ -357,13 +389,20 @@ def main(argv: list[str] | None = None) -> int:
             notes.append(f"sim and can-udp rows skipped: {why} (multicast only inside a private namespace)")
         rows.append(row_virtual(n))
         rows.append(row_mavlink(n, tmp))
+        if not args.quick and why is None:
+            fleet = fleet_rows(tmp)
     md = ["# HAL latency: one command -> done, per link", "",
           f"{n} wait commands per link (no travel time), one at a time; beside each, the link's own round trip "
           "between the same two sides. 2 shared cores; p50/p99 in ms.", "", *table(rows), "", *notes]
+    if fleet:
+        md += ["", "## The paper's experiment with a mixed fleet", "",
+               "`dirac " + " ".join(FLEET) + " --hal-mix MIX` (30 robot processes + an emulator process per "
+               "CAN/MAVLink robot, world, job controller; 2 shared cores). A different digest means timing "
+               "decided something (see the launch's `timing`), not a different protocol.", "", *fleet_table(fleet)]
     print("\n".join(md))
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "hal.md").write_text("\n".join(md) + "\n")
-    (OUT / "hal.json").write_text(json.dumps({"n": n, "rows": rows, "notes": notes}, indent=1))
+    (OUT / "hal.json").write_text(json.dumps({"n": n, "rows": rows, "notes": notes, "fleet": fleet}, indent=1))
     return 0
 
 

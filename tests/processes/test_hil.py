@@ -56,7 +56,9 @@ def test_mixed_fleet_finishes_clean_as_in_sim(tmp_path):
     assert_clean(out)
     s = out["summary"]
     assert s["hal"]["links"] == {"can": 2, "mavlink": 2, "sim": 4}
-    assert s["digest"] == sim_digest()  # the links change nothing the protocol decides
+    # the links change nothing the protocol decides: timing decided nothing, so dirac sim's run
+    assert not any(s["timing"].values()), s["timing"]
+    assert s["digest"] == sim_digest()
     emus = out["hal"]
     assert sorted(emus) == sorted(s["hal"]["emulators"]) == ["4", "5", "6", "7"]
     assert_each_command_once(emus)
