@@ -39,42 +39,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "bench" / "out"
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))  # hal_peers, also when imported as bench.hal_bench
 
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 CAN_BUS = "udp_multicast:239.74.163.2"
 
-LCM_ECHO = textwrap.dedent("""
-    import sys, time
-    from dirac.transport import open_transport
-    bus = open_transport(sys.argv[1]); bus.subscribe("HALB_PING")
-    print("ready", flush=True)
-    end = time.monotonic() + 60
-    while time.monotonic() < end:
-        for r in bus.receive(0.5):
-            bus.publish("HALB_PONG", r.data)
-""")
-CAN_ECHO = textwrap.dedent("""
-    import sys, time, can
-    from hal.can_frames import open_bus
-    bus = open_bus(sys.argv[1]); print("ready", flush=True)
-    end = time.monotonic() + 60
-    while time.monotonic() < end:
-        m = bus.recv(0.5)
-        if m is not None and m.arbitration_id == 0x7F0001:
-            bus.send(can.Message(arbitration_id=0x7F0002, data=m.data, is_extended_id=True))
-""")
-MAV_ECHO = textwrap.dedent("""
-    import sys, time
-    from hal.mavlink_link import connect, drain, load_key
-    conn = connect(sys.argv[1], 9, load_key(key_file=sys.argv[2])); print("ready", flush=True)
-    end = time.monotonic() + 60
-    while time.monotonic() < end:
-        conn.select(0.5)
-        for m in drain(conn):
-            if m.get_type() == "PING" and m.target_system == 0:
-                conn.mav.ping_send(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent())
-""")
-
+from hal_peers import CAN_ECHO, LCM_ECHO, MAV_ECHO, can_rtt, lcm_rtt, mavlink_rtt  # noqa: E402
 
 def pct(xs: list[float]) -> dict:
     a = np.asarray(xs) * 1000.0  # ms
@@ -135,63 +105,6 @@ def command_latency(hal, n: int) -> list[float]:
     return out
 
 
-# ----------------------------------------------------------------- peers
-def lcm_rtt(n: int) -> list[float]:
-    import dirac_msgs as m
-    from dirac.transport import open_transport
-
-    bus = open_transport(LCM_URL)
-    bus.subscribe("HALB_PONG")
-    t = m.tick_t()
-    out = []
-    for k in range(n):
-        t.tick = k
-        t0 = time.perf_counter()
-        bus.publish("HALB_PING", t.encode())
-        end = time.monotonic() + 1
-        while time.monotonic() < end:
-            if bus.receive(0.05):
-                out.append(time.perf_counter() - t0)
-                break
-    bus.close()
-    return out
-
-
-def can_rtt(bus, n: int) -> list[float]:
-    import can
-
-    out = []
-    for k in range(n):
-        t0 = time.perf_counter()
-        bus.send(can.Message(arbitration_id=0x7F0001, data=k.to_bytes(4, "little"), is_extended_id=True))
-        end = time.monotonic() + 1
-        while time.monotonic() < end:
-            m = bus.recv(0.05)
-            if m is not None and m.arbitration_id == 0x7F0002:
-                out.append(time.perf_counter() - t0)
-                break
-    return out
-
-
-def mavlink_rtt(url: str, key_file: str, n: int) -> list[float]:
-    from hal.mavlink_link import connect, drain, load_key
-
-    conn = connect(url, 255, load_key(key_file=key_file))
-    out = []
-    for k in range(n):
-        t0 = time.perf_counter()
-        conn.mav.ping_send(k, k, 0, 0)
-        end = time.monotonic() + 1
-        done = False
-        while time.monotonic() < end and not done:
-            conn.select(0.05)
-            done = any(m.get_type() == "PING" and m.seq == k for m in drain(conn))
-        if done:
-            out.append(time.perf_counter() - t0)
-    conn.close()
-    return out
-
-
 # ----------------------------------------------------------------- rows
 def world_run_dir(tmp: Path) -> Path:
     from dirac.controller import JobSpec  # noqa: F401  (the scenario's type)
@@ -217,7 +130,8 @@ def rows_in_namespace(n: int, tmp: Path) -> list[dict]:
         code = textwrap.dedent(f"""
             import json, sys, time
             sys.path.insert(0, {str(ROOT)!r})
-            from bench.hal_bench import command_latency, lcm_rtt, can_rtt, pct
+            from bench.hal_bench import command_latency, pct
+            from bench.hal_peers import lcm_rtt, can_rtt
             from hal.frame import CellFrame
             kind, n = sys.argv[1], int(sys.argv[2])
             if kind == "sim":
