@@ -11,7 +11,11 @@ def test_mix_in_id_order():
     assert parse_hal_mix("mavlink:1, sim:1", 2) == ["mavlink", "sim"]
 
 
-@pytest.mark.parametrize("bad", ["sim:2,can:2", "sim:4", "dds:3", "sim:x", "sim"])
+def test_mix_by_robot():
+    assert parse_hal_mix("1=can,3=mavlink", 4) == ["sim", "can", "sim", "mavlink"]
+
+
+@pytest.mark.parametrize("bad", ["sim:2,can:2", "sim:4", "dds:3", "sim:x", "sim", "3=can", "1=dds", "x=can"])
 def test_bad_mix(bad):
     with pytest.raises(ValueError):
         parse_hal_mix(bad, 3)

@@ -36,8 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=float, default=120.0, metavar="S", help="wall seconds after the start (default 120)")
     p.add_argument("--run-dir", help="reports, logs and state dirs (default: a new temp dir)")
     p.add_argument("--png", metavar="FILE", help="a picture of the run (map, zones, leaders, paths)")
-    p.add_argument("--hal-mix", metavar="MIX", help="robots' links in id order, e.g. sim:20,can:5,mavlink:5 "
-                   "(CAN needs --isolate); each CAN/MAVLink robot gets an emulator process")
+    p.add_argument("--hal-mix", metavar="MIX", help="robots' links in id order, e.g. sim:20,can:5,mavlink:5, or "
+                   "by robot, e.g. 3=can,7=mavlink (CAN needs --isolate); each CAN/MAVLink robot gets an emulator")
     p.add_argument("--robot-fault", action="append", default=[], metavar="R:KIND:N",
                    help="inject a fault into robot R's emulator (sim_backend.robot_faults), e.g. 3:stall:2")
     p.add_argument("--compare-sim", action="store_true",

@@ -3,7 +3,8 @@ sim:20,can:5,mavlink:5``, or the scenario's ``hals`` list), and the
 emulator process each CAN or MAVLink robot needs.
 
 Robots take their links in id order, in the order the mix names them
-(sim:2,can:1 -> robots 0, 1 sim, robot 2 CAN). CAN robots share one
+(sim:2,can:1 -> robots 0, 1 sim, robot 2 CAN), or by id (1=can,4=mavlink:
+the others sim). CAN robots share one
 python-can ``udp_multicast`` bus, which exists only inside the run's private
 namespace (``--isolate``); each MAVLink robot has its own UDP port on
 127.0.0.1 and the run's signing key (a fresh 32-byte key in
@@ -23,6 +24,10 @@ CAN_BUS = "udp_multicast:239.74.163.2"
 
 
 def parse_hal_mix(text: str, robots: int) -> list[str]:
+    """``sim:20,can:5,mavlink:5`` (counts, in id order) or ``3=can,7=mavlink``
+    (chosen robots; the others sim) -> each robot's link."""
+    if "=" in text:
+        return _hal_map(text, robots)
     kinds: list[str] = []
     for part in text.split(","):
         kind, _, n = part.strip().partition(":")
@@ -31,6 +36,16 @@ def parse_hal_mix(text: str, robots: int) -> list[str]:
         kinds += [kind] * int(n)
     if len(kinds) != robots:
         raise ValueError(f"--hal-mix {text!r} names {len(kinds)} robots, the fleet has {robots}")
+    return kinds
+
+
+def _hal_map(text: str, robots: int) -> list[str]:
+    kinds = ["sim"] * robots
+    for part in text.split(","):
+        r, _, kind = part.strip().partition("=")
+        if not r.isdigit() or kind not in KINDS or int(r) >= robots:
+            raise ValueError(f"--hal-mix {text!r}: ROBOT=KIND,... with ROBOT < {robots} and KIND one of {', '.join(KINDS)}")
+        kinds[int(r)] = kind
     return kinds
 
 
