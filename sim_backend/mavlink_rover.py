@@ -96,10 +96,12 @@ class MavlinkRover:
             self.repeats += 1
             self._echo(low, *self.held[low], remember=False)
             return
-        tick = low if self.last_tick < 0 else self.last_tick + (low - self.last_tick) % TICK_MOD
+        ahead = low if self.last_tick < 0 else (low - self.last_tick) % TICK_MOD  # serial order, mod 2^32
+        tick = self.last_tick + ahead if self.last_tick >= 0 else low
         here = self.body.pose()
         cell = self.frame.to_cell(m.x, m.y)
-        if tick <= self.last_tick or not self.armed or self.target is not None or cell is None:
+        stale = self.last_tick >= 0 and not 0 < ahead < TICK_MOD // 2
+        if stale or not self.armed or self.target is not None or cell is None:
             self.refused += 1
             self._echo(low, *self.frame.to_metres(here))
             return
