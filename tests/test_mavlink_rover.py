@@ -72,8 +72,8 @@ def test_a_stale_tick_long_gone_is_refused(link):
     rover, body, gcs = link
     rover.armed = True
     for k in range(10):
-        target(gcs, k, 0)  # waits, ticks 0..9
-    exchange(rover, gcs)
+        target(gcs, k, 0)  # waits, ticks 0..9, one at a time
+        exchange(rover, gcs, 0.03)
     target(gcs, 0, 1)  # tick 0 again, long past (no longer remembered): stale, not a new tick
     exchange(rover, gcs)
     assert rover.last_tick == 9 and body.pose() == 0 and rover.refused == 1
