@@ -262,16 +262,18 @@ def fleet_rows(tmp: Path) -> list[dict]:
         print(f"hal_bench: dirac launch of the paper's experiment, --hal-mix {mix} ...", file=sys.stderr, flush=True)
         args = build_parser().parse_args([*FLEET, "--hal-mix", mix, "--run-dir", str(tmp / mix.replace(",", "_"))])
         s = launch(args)["summary"]
-        rows.append({"mix": mix, **{k: s[k] for k in FLEET_KEYS}})
+        rows.append({"mix": mix, **{k: s[k] for k in FLEET_KEYS},
+                     "timing": {k: v for k, v in sorted(s["timing"].items()) if v}})
     return rows
 
 
 def fleet_table(rows: list[dict]) -> list[str]:
-    out = ["| links | jobs done | lost | duplicated | collisions | ticks | wall s | ticks/s | digest |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    out = ["| links | jobs done | lost | duplicated | collisions | ticks | wall s | ticks/s | digest | timing decided |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
     for r in rows:
         out.append(f"| {r['mix']} | {r['jobs_done']}/{r['jobs_published']} | {r['jobs_lost']} | {r['jobs_duplicated']} | "
-                   f"{r['collisions']} | {r['ticks']} | {r['wall_s']:.1f} | {r['ticks_per_s']:.2f} | {r['digest'][:12]} |")
+                   f"{r['collisions']} | {r['ticks']} | {r['wall_s']:.1f} | {r['ticks_per_s']:.2f} | {r['digest'][:12]} | "
+                   f"{', '.join(f'{k} {v}' for k, v in r['timing'].items()) or 'nothing'} |")
     return out
 
 
