@@ -26,7 +26,7 @@ from .conftest import BASE, assert_clean, namespaces, need_netns, sim_digest
 
 pytestmark = [pytest.mark.processes, pytest.mark.hil]
 MIX = ["--hal-mix", "sim:4,can:2,mavlink:2"]  # robots 4, 5: CAN; 6, 7: MAVLink
-FAULTS = ["4:stall:3", "6:die:3", "5:drop-tx:2", "5:dup-rx:4", "7:drop-rx:2", "7:dup-tx:3"]
+FAULTS = ["4:stall:3", "6:die:3", "5:drop-tx:2", "5:dup-rx:4", "5:refuse:2", "7:drop-rx:2", "7:dup-tx:3"]
 
 
 def run(tmp_path, *extra: str, limit: str = "45") -> dict:
@@ -72,7 +72,7 @@ def test_mixed_fleet_finishes_clean_as_in_sim(tmp_path):
 
 def test_faults_on_the_links(tmp_path):
     """A stalled CAN robot, a MAVLink robot whose link dies, lost and repeated
-    frames on the others: no collision, no job lost or done twice, no move
+    frames and a refused move on the others: no collision, no job lost or done twice, no move
     believed that did not happen (every agent's cell is the world's), the
     faulty robots reported and declared dead with their cells blocked, and the
     rest of the fleet goes on."""
@@ -82,7 +82,8 @@ def test_faults_on_the_links(tmp_path):
     assert out["violations"] == {}
     emus = out["hal"]
     assert emus["4"]["stalled"] and emus["6"]["dead"]
-    assert sorted(emus["5"]["fired"]) == ["drop-tx:2", "dup-rx:4"]
+    assert sorted(emus["5"]["fired"]) == ["drop-tx:2", "dup-rx:4", "refuse:2"]
+    assert emus["5"]["refused"] >= 1  # a refused move: the agent heard it failed, and stayed
     assert sorted(emus["7"]["fired"]) == ["drop-rx:2", "dup-tx:3"]
     assert_each_command_once(emus)
     assert agent_cells(out) == world_cells(out)
