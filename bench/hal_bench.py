@@ -44,7 +44,7 @@ sys.path.insert(0, str(ROOT / "bench"))  # hal_peers, also when imported as benc
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 CAN_BUS = "udp_multicast:239.74.163.2"
 
-from hal_peers import CAN_ECHO, LCM_ECHO, MAV_ECHO, can_rtt, lcm_rtt, mavlink_rtt  # noqa: E402
+from hal_peers import CAN_ECHO, LCM_ECHO, MAV_ECHO, can_rtt, mavlink_rtt  # noqa: E402
 
 def pct(xs: list[float]) -> dict:
     a = np.asarray(xs) * 1000.0  # ms
@@ -107,7 +107,6 @@ def command_latency(hal, n: int) -> list[float]:
 
 # ----------------------------------------------------------------- rows
 def world_run_dir(tmp: Path) -> Path:
-    from dirac.controller import JobSpec  # noqa: F401  (the scenario's type)
     from dirac.runtime.scenario import Spec, write_spec
 
     spec = Spec(map=None, zones="1x1", overlap=1, starts=[31], jobs=[], step_ms=100.0).resolve()
@@ -118,15 +117,12 @@ def world_run_dir(tmp: Path) -> Path:
 def rows_in_namespace(n: int, tmp: Path) -> list[dict]:
     from dirac.runtime.clock import ready_count, write_go
     from dirac.runtime.netns import Namespace
-    from hal.can import CanHal
-    from hal.frame import CellFrame
-    from hal.sim import SimHal
 
     rows = []
     with Namespace(f"dirac-halbench-{os.getpid()}") as ns:
         pre = ns.prefix()
-        # this process joins the namespace for its own sockets: setns via a child is
-        # not possible from Python, so the HAL side runs as a child process too
+        # multicast exists only inside the namespace, and this process is outside it:
+        # the HAL side (and its ping-pong) runs as a child process in there
         code = textwrap.dedent(f"""
             import json, sys, time
             sys.path.insert(0, {str(ROOT)!r})
