@@ -68,6 +68,10 @@ class CanRobot:
             self.next_beat = now + self.heartbeat_ms
             self._beat(now)
 
+    def next_wakeup(self) -> float:
+        """When :meth:`step` has work besides new frames (ms, the step clock)."""
+        return float("inf") if self.dead else min(self.next_beat, self.body.next_deadline())
+
     def _frame(self, msg: can.Message, now: float) -> None:
         d = cf.decode(msg)
         if d is None or d[1] != self.robot:

@@ -29,6 +29,8 @@ from hal.mavlink_link import load_key
 from .body import FreeBody
 from .robot_faults import FaultPlan
 
+MAX_WAIT_S = 0.05  # a pass at least this often (signals, the time limit)
+
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dirac-robot-emulator", description=__doc__,
@@ -85,16 +87,19 @@ def make_robot(args, body, frame: CellFrame, faults: FaultPlan):
     return MavlinkRover(args.id, args.mavlink, body, frame, key=load_key(key_file=args.key_file), faults=faults)
 
 
-def fds(robot, body) -> list[int]:
-    out = []
-    for f in (lambda: robot.bus.fileno(), lambda: robot.conn.port.fileno(), lambda: body.fileno()):
-        try:
-            fd = f()
-        except Exception:
-            continue
-        if isinstance(fd, int) and fd >= 0:
-            out.append(fd)
-    return out
+def _fd(get) -> int | None:
+    try:
+        fd = get()
+    except Exception:  # no such attribute, or a bus without one (python-can virtual)
+        return None
+    return fd if isinstance(fd, int) and fd >= 0 else None
+
+
+def fds(robot, body) -> tuple[list[int], bool]:
+    """Descriptors to wait on, and whether the link itself has one (else poll it)."""
+    link = _fd(lambda: robot.bus.fileno()) if hasattr(robot, "bus") else _fd(lambda: robot.conn.port.fileno())
+    out = [fd for fd in (link, _fd(body.fileno)) if fd is not None]
+    return out, link is not None
 
 
 def report(robot, faults: FaultPlan) -> dict:
@@ -116,15 +121,17 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
     signal.signal(signal.SIGINT, lambda *_: stopping.append(1))
     end = time.monotonic() + args.time_limit
-    wait_on = fds(robot, body)
+    wait_on, link_fd = fds(robot, body)
+    poll_s = MAX_WAIT_S if link_fd else 0.002
     link = args.can or args.mavlink
     print(f"[emulator-{args.id}] up on {link}, body {'world' if args.world else 'free'} at {body.pose()}",
           file=sys.stderr, flush=True)
     while not stopping and time.monotonic() < end:
+        wait = min(poll_s, max(0.0, robot.next_wakeup() / 1000.0 - time.monotonic()))
         try:
-            select.select(wait_on, [], [], 0.005)
+            select.select(wait_on, [], [], wait)
         except (OSError, ValueError):
-            time.sleep(0.005)
+            time.sleep(0.002)
         robot.step()
     out = report(robot, faults)
     Path(args.run_dir).mkdir(parents=True, exist_ok=True)

@@ -70,6 +70,10 @@ class MavlinkRover:
         if now >= self.next_pos:
             self._position(now)
 
+    def next_wakeup(self) -> float:
+        """When :meth:`step` has work besides new messages (ms, the step clock)."""
+        return float("inf") if self.dead else min(self.next_beat, self.next_pos, self.body.next_deadline())
+
     def _message(self, m, now: float) -> None:
         t = m.get_type()
         if t == "HEARTBEAT":
