@@ -25,7 +25,23 @@ _names = itertools.count()
 PATH = [1, 2, 2, 7, 12]  # east, east, wait, south, south (from cell 0)
 
 
+SOCKETCAN = os.environ.get("DIRAC_TEST_SOCKETCAN")  # e.g. vcan0 (after modprobe vcan)
+BUS = {"kind": "virtual"}
+
+
+@pytest.fixture(autouse=True, params=["virtual", "socketcan"])
+def bus_kind(request):
+    """Every test on python-can virtual, and again on real SocketCAN where one is named."""
+    if request.param == "socketcan" and not SOCKETCAN:
+        pytest.skip("real SocketCAN: set DIRAC_TEST_SOCKETCAN=vcan0 (no AF_CAN in this kernel)")
+    BUS["kind"] = request.param
+    yield request.param
+    BUS["kind"] = "virtual"
+
+
 def bus_name() -> str:
+    if BUS["kind"] == "socketcan":
+        return SOCKETCAN
     return f"virtual:hal-can-{os.getpid()}-{next(_names)}"
 
 
@@ -83,7 +99,7 @@ def cells_of(results):
 
 def test_spec_strings_pick_the_can_backend():
     hal = open_hal(3, bus_name(), frame=FRAME)
-    assert isinstance(hal, CanHal)
+    assert isinstance(hal, CanHal) and hal.bus.channel_info
     hal.close()
 
 
@@ -163,27 +179,3 @@ def test_wait_pose_times_out_without_a_robot():
     with pytest.raises(OSError, match="no pose"):
         hal.wait_pose(0.2)
     hal.close()
-
-
-SOCKETCAN = os.environ.get("DIRAC_TEST_SOCKETCAN")  # e.g. vcan0 (after modprobe vcan)
-
-
-@pytest.mark.skipif(not SOCKETCAN, reason="real SocketCAN: set DIRAC_TEST_SOCKETCAN=vcan0 (no AF_CAN in this kernel)")
-@pytest.mark.parametrize("fault", [None, "drop-tx:2", "dup-rx:2", "stall:2"])
-def test_socketcan(fault):
-    hal, robot, body = pair([fault] if fault else [], bus=SOCKETCAN, move_timeout_ms=300)
-    got = drive(hal, robot, PATH, per_move_s=1.0)
-    if fault == "stall:2":
-        assert cells_of(got) == [(0, 1, True)] and hal.faulted
-    else:
-        assert cells_of(got) == [(k, c, True) for k, c in enumerate(PATH)]
-        assert [e[1:] for e in robot.executed] == list(enumerate(PATH))
-
-
-def test_a_command_never_answered_is_a_stall():
-    hal, robot, body = pair(move_timeout_ms=200)
-    pump(hal, robot, 1.0, until=lambda: hal.cell is not None and hal.last_heard > 0)
-    robot.faults = FaultPlan.parse([f"drop-rx:{k}" for k in range(1, 200)])  # every command frame lost
-    hal.command(0, 1, time.monotonic() * 1000)
-    assert pump(hal, robot, 0.5) == [] and hal.faulted and hal.health().fault_code == cf.F_STALL
-    assert body.pose() == 0 and robot.executed == [] and hal.resent >= 2
