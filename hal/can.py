@@ -11,7 +11,9 @@ it, and an outcome counts only for the seq still pending (a stale or
 repeated status is ignored): the agent never believes a move that did not
 happen.
 
-Supervision: no Heartbeat for ``heartbeat_timeout_ms`` is a LINK fault; a
+Supervision: the HAL sends HostBeat every 200 ms (a robot that stops
+hearing it holds, and resumes when it comes back); no Heartbeat from the
+robot for ``heartbeat_timeout_ms`` is a LINK fault; a
 move not finished ``move_timeout_ms`` after the robot accepted it (or after
 it was first sent, if never answered) is a STALL fault. Either way the HAL sends an EStop, reports the robot faulty in
 ``health()`` and reports no outcome from then on: where a robot that went
@@ -51,6 +53,7 @@ class CanHal(Hal):
         self.last_heard = float("-inf")
         self.robot_seq: int | None = None  # the firmware's LastSeq
         self.faulted = ""  # why the HAL gave up on the robot ("": it has not)
+        self.next_host_beat, self.host_counter = 0.0, 0
         self.resent = self.repeats = self.stale = 0
 
     # ----------------------------------------------------------- commands
@@ -63,6 +66,7 @@ class CanHal(Hal):
     def command(self, tick: int, cell: int, now: float) -> None:
         if self.faulted:
             return  # a faulty robot is not driven, and reports nothing
+        self._host_beat()  # first: a robot holding after our silence (the start barrier) resumes
         seq = self._next_seq()
         self.pending[seq] = [tick, cell, now, _ms(), None]
         self._send_move(seq)
@@ -80,10 +84,18 @@ class CanHal(Hal):
     def stop(self) -> None:
         self._send(cf.encode("EStop", self.robot, Engage=1))
 
+    def _host_beat(self) -> None:
+        t = _ms()
+        if t >= self.next_host_beat:
+            self.next_host_beat = t + cf.HOST_BEAT_MS
+            self.host_counter = (self.host_counter + 1) % 256
+            self._send(cf.encode("HostBeat", self.robot, Counter=self.host_counter))
+
     def wait_pose(self, timeout_s: float) -> int:
         """Wait for the robot's Pose and Heartbeat (bounded)."""
         end = time.monotonic() + timeout_s
         while (self.cell is None or self.last_heard < 0) and time.monotonic() < end:
+            self._host_beat()
             self._take(0.05)
         if self.cell is None or self.last_heard < 0:
             raise HalError(f"robot {self.robot}: no pose and heartbeat on {self.spec!r} in {timeout_s:.0f} s")
@@ -140,7 +152,8 @@ class CanHal(Hal):
 
     def on_timer(self, now: float) -> None:
         if self.faulted:
-            return
+            return  # no host heartbeat either: the robot holds by itself too
+        self._host_beat()
         t = _ms()
         if t - self.last_heard > self.heartbeat_timeout_ms and self.last_heard > 0:
             return self._give_up(cf.F_LINK, "heartbeat lost")

@@ -23,6 +23,7 @@ ROBOT_MASK = 0xFFFF
 FUNC = {m.name: m.frame_id >> 16 for m in DB.messages}  # MoveCmd 1, MoveStatus 2, ...
 BY_FUNC = {m.frame_id >> 16: m for m in DB.messages}
 SEQ_MOD = 1 << 16
+HOST_BEAT_MS = 200.0  # the host's heartbeat period
 TICK_MOD = 1 << 24
 
 # MoveStatus.Status
@@ -104,7 +105,7 @@ def open_bus(spec: str, robot: int | None = None, side: str = "host") -> can.Bus
     so a drain would fall behind. Callers drop frames not theirs by id.)"""
     cfg = bus_config(spec)
     if robot is not None and cfg["interface"] == "socketcan":
-        mine = ("MoveStatus", "Pose", "Heartbeat", "Fault") if side == "host" else ("MoveCmd", "EStop")
+        mine = ("MoveStatus", "Pose", "Heartbeat", "Fault") if side == "host" else ("MoveCmd", "EStop", "HostBeat")
         cfg["can_filters"] = [{"can_id": frame_id(n, robot), "can_mask": 0x1FFFFFFF, "extended": True} for n in mine]
     try:
         return can.Bus(**cfg)

@@ -4,7 +4,8 @@ python-can bus and drives a body (``sim_backend.body``).
 It executes each MoveCmd seq at most once (serial-number order: an older
 or repeated seq never moves the robot), answers a repeat with that seq's
 latest status, runs one command at a time, streams Heartbeat and Pose
-every ``heartbeat_ms``, honours EStop, and injects the faults of its
+every ``heartbeat_ms``, honours EStop, holds while the host's HostBeat is
+missing for ``host_timeout_ms`` (once heard), and injects the faults of its
 ``FaultPlan``. Call :meth:`step` often (it never blocks).
 """
 
@@ -34,7 +35,8 @@ def status_of(ok: bool, reason: str) -> int:
 
 class CanRobot:
     def __init__(self, robot: int, bus: can.BusABC, body: Hal, frame: CellFrame,
-                 faults: FaultPlan | None = None, heartbeat_ms: float = 100.0) -> None:
+                 faults: FaultPlan | None = None, heartbeat_ms: float = 100.0,
+                 host_timeout_ms: float = 1000.0) -> None:
         self.robot, self.bus, self.body, self.frame = robot, bus, body, frame
         self.faults = faults or FaultPlan()
         self.heartbeat_ms = heartbeat_ms
@@ -43,6 +45,7 @@ class CanRobot:
         self.last_status: can.Message | None = None  # the answer to a repeat of last_seq
         self.current: tuple[int, int, int] | None = None  # (seq, tick, cell) under way
         self.stalled = self.dead = self.estop = False
+        self.host_timeout_ms, self.host_heard = host_timeout_ms, float("-inf")
         self.next_beat, self.counter = 0.0, 0
         self.executed: list[tuple[int, int, int]] = []  # (seq, tick, cell) given to the body
         self.repeats = self.dropped = self.refused = 0
@@ -77,6 +80,9 @@ class CanRobot:
         if d is None or d[1] != self.robot:
             return
         name, _, s = d
+        if name == "HostBeat":
+            self.host_heard = now
+            return
         if name == "EStop":
             self.estop = bool(s["Engage"])
             if self.estop:
@@ -98,7 +104,7 @@ class CanRobot:
                 self._send(self.last_status)
             return
         here = self.body.pose()
-        if self.current is not None or self.estop:
+        if self.current is not None or self.estop or self.host_lost(now):
             self.refused += 1  # not taken: the seq stays unexecuted
             self._send(self._status(seq, cf.REFUSED, here, tick_low))
             return
@@ -138,10 +144,15 @@ class CanRobot:
         for _ in range(2 if f == "dup-tx" else 1):
             self._send(msg)
 
+    def host_lost(self, now: float) -> bool:
+        """Heard the host once, and not for host_timeout_ms: hold."""
+        return self.host_heard > float("-inf") and now - self.host_heard > self.host_timeout_ms
+
     def _beat(self, now: float) -> None:
         self.counter = (self.counter + 1) % 256
-        state = cf.ESTOPPED if self.estop else cf.MOVING if self.current else cf.IDLE
-        code = cf.F_ESTOP if self.estop else cf.F_NONE
+        lost = self.host_lost(now)
+        state = cf.ESTOPPED if self.estop else cf.FAULTED if lost else cf.MOVING if self.current else cf.IDLE
+        code = cf.F_ESTOP if self.estop else cf.F_LINK if lost else cf.F_NONE
         self._send(cf.encode("Heartbeat", self.robot, Counter=self.counter, State=state, Battery=100.0,
                              FaultCode=code, LastSeq=self.last_seq or 0, HasSeq=int(self.last_seq is not None)))
         x, y = body_xy(self.body, self.frame, now)

@@ -108,3 +108,27 @@ def test_tick_unwraps_past_24_bits(rig):
     move(host, 1, 0, 0)
     frames(host, robot)
     assert robot.executed == [(1, cf.TICK_MOD, 0)]
+
+
+def test_holds_while_the_host_is_silent(rig):
+    host, robot, body = rig
+    robot.host_timeout_ms = 100
+    host.send(cf.encode("HostBeat", 2, Counter=1))
+    frames(host, robot, 0.02)
+    time.sleep(0.15)  # the host goes quiet
+    move(host, 1, 0, 1)
+    got = frames(host, robot)
+    assert statuses(got) == [(1, cf.REFUSED, 0)] and body.pose() == 0
+    beat = [s for n, _, s in got if n == "Heartbeat"][-1]
+    assert (beat["State"], beat["FaultCode"]) == (cf.FAULTED, cf.F_LINK)
+    host.send(cf.encode("HostBeat", 2, Counter=2))  # back: it resumes
+    move(host, 2, 0, 1)
+    assert statuses(frames(host, robot))[-1] == (2, cf.DONE, 1)
+
+
+def test_a_robot_never_told_of_a_host_does_not_hold(rig):
+    host, robot, body = rig
+    robot.host_timeout_ms = 10
+    time.sleep(0.05)
+    move(host, 1, 0, 1)
+    assert statuses(frames(host, robot))[-1] == (1, cf.DONE, 1)

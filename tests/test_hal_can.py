@@ -179,3 +179,18 @@ def test_wait_pose_times_out_without_a_robot():
     with pytest.raises(OSError, match="no pose"):
         hal.wait_pose(0.2)
     hal.close()
+
+
+def test_after_a_quiet_spell_the_robot_resumes():
+    """An agent quiet at its start barrier: the robot holds meanwhile (no HostBeat),
+    and the first command, preceded by a HostBeat, is executed."""
+    hal, robot, body = pair()
+    robot.host_timeout_ms = 100
+    pump(hal, robot, 1.0, until=lambda: hal.cell is not None and hal.last_heard > 0)
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:  # the robot runs, the HAL does not
+        robot.step()
+        time.sleep(0.002)
+    assert robot.host_lost(time.monotonic() * 1000)
+    got = drive(hal, robot, [1, 2])
+    assert cells_of(got) == [(0, 1, True), (1, 2, True)] and body.pose() == 2
