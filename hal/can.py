@@ -127,7 +127,7 @@ class CanHal(Hal):
                 self.robot_seq = s["LastSeq"]
         elif name == "Pose":
             self.cell, self.xy = s["Cell"], (s["X"], s["Y"])
-        elif name == "Fault":
+        elif name == "Fault" and not self.faulted:
             self.fault_code = s["FaultCode"]
         elif name == "MoveStatus" and not self.faulted:
             self._status(s["Seq"], s["Status"], s["Cell"])

@@ -62,6 +62,7 @@ class MavlinkHal(Hal):
         self.results: list[MoveResult] = []
         self.xy: tuple[float, float] | None = None
         self.armed = False
+        self.battery = 1.0  # SYS_STATUS.battery_remaining, 0..1
         self.last_heard = float("-inf")
         self.next_gcs_beat = 0.0
         self.faulted, self.fault_code = "", F_NONE
@@ -136,6 +137,8 @@ class MavlinkHal(Hal):
             elif t == "COMMAND_ACK" and m.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
                 if m.result == mav.MAV_RESULT_ACCEPTED:
                     self.armed = self.armed or not self.faulted
+            elif t == "SYS_STATUS" and m.battery_remaining >= 0:
+                self.battery = m.battery_remaining / 100.0
             elif t == "LOCAL_POSITION_NED":
                 self.xy = (m.x, m.y)
                 self._arrivals()
@@ -200,7 +203,7 @@ class MavlinkHal(Hal):
 
     def health(self) -> Health:
         link = not self.faulted and _ms() - self.last_heard <= self.heartbeat_timeout_ms
-        return Health(1.0, self.fault_code, link)
+        return Health(self.battery, self.fault_code, link)
 
     def signing(self) -> dict[str, int]:
         return signing_counts(self.conn)

@@ -5,7 +5,8 @@ It executes each MoveCmd seq at most once (serial-number order: an older
 or repeated seq never moves the robot), answers a repeat with that seq's
 latest status, runs one command at a time, streams Heartbeat and Pose
 every ``heartbeat_ms``, honours EStop, holds while the host's HostBeat is
-missing for ``host_timeout_ms`` (once heard), and injects the faults of its
+missing for ``host_timeout_ms`` (once heard), sends a Fault frame when it
+is e-stopped or loses its host, and injects the faults of its
 ``FaultPlan``. Call :meth:`step` often (it never blocks).
 """
 
@@ -46,6 +47,7 @@ class CanRobot:
         self.current: tuple[int, int, int] | None = None  # (seq, tick, cell) under way
         self.stalled = self.dead = self.estop = False
         self.host_timeout_ms, self.host_heard = host_timeout_ms, float("-inf")
+        self.was_lost = False
         self.next_beat, self.counter = 0.0, 0
         self.executed: list[tuple[int, int, int]] = []  # (seq, tick, cell) given to the body
         self.repeats = self.dropped = self.refused = 0
@@ -84,8 +86,11 @@ class CanRobot:
             self.host_heard = now
             return
         if name == "EStop":
-            self.estop = bool(s["Engage"])
-            if self.estop:
+            engage = bool(s["Engage"])
+            if engage and not self.estop:
+                self._send(cf.encode("Fault", self.robot, FaultCode=cf.F_ESTOP, Seq=self.last_seq or 0))
+            self.estop = engage
+            if engage:
                 self.body.stop()
             return
         if name != "MoveCmd":
@@ -151,6 +156,9 @@ class CanRobot:
     def _beat(self, now: float) -> None:
         self.counter = (self.counter + 1) % 256
         lost = self.host_lost(now)
+        if lost and not self.was_lost:  # said once, as it happens; the heartbeat repeats it
+            self._send(cf.encode("Fault", self.robot, FaultCode=cf.F_LINK, Seq=self.last_seq or 0))
+        self.was_lost = lost
         state = cf.ESTOPPED if self.estop else cf.FAULTED if lost else cf.MOVING if self.current else cf.IDLE
         code = cf.F_ESTOP if self.estop else cf.F_LINK if lost else cf.F_NONE
         self._send(cf.encode("Heartbeat", self.robot, Counter=self.counter, State=state, Battery=100.0,

@@ -1,8 +1,8 @@
 """A MAVLink 2 ground rover, emulated (pymavlink), driving a body
 (``sim_backend.body``).
 
-Sends ``HEARTBEAT`` (``MAV_TYPE_GROUND_ROVER``, armed flag) every
-``heartbeat_ms`` and ``LOCAL_POSITION_NED`` every ``position_ms`` and at
+Sends ``HEARTBEAT`` (``MAV_TYPE_GROUND_ROVER``, armed flag) and
+``SYS_STATUS`` (battery) every ``heartbeat_ms`` and ``LOCAL_POSITION_NED`` every ``position_ms`` and at
 once on arrival; arms and disarms on ``MAV_CMD_COMPONENT_ARM_DISARM`` with a
 ``COMMAND_ACK``; takes ``SET_POSITION_TARGET_LOCAL_NED`` (local NED frame,
 position-only mask, the tick in ``time_boot_ms``) while armed, each tick
@@ -34,6 +34,7 @@ class MavlinkRover:
         self.faults = faults or FaultPlan()
         self.heartbeat_ms, self.position_ms, self.gcs_timeout_ms = heartbeat_ms, position_ms, gcs_timeout_ms
         self.armed = self.dead = self.stalled = False
+        self.battery = 100  # % (SYS_STATUS.battery_remaining)
         self.last_tick = -1
         self.target: tuple[int, int] | None = None  # (tick, cell) under way
         self.held: dict[int, tuple[float, float]] = {}  # tick -> the echo it was answered with (last few)
@@ -67,6 +68,7 @@ class MavlinkRover:
             mode = mav.MAV_MODE_FLAG_GUIDED_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
             self.conn.mav.heartbeat_send(mav.MAV_TYPE_GROUND_ROVER, mav.MAV_AUTOPILOT_GENERIC, mode, 0,
                                          mav.MAV_STATE_ACTIVE)
+            self.conn.mav.sys_status_send(0, 0, 0, 0, 12000, -1, self.battery, 0, 0, 0, 0, 0, 0)
         if now >= self.next_pos:
             self._position(now)
 

@@ -86,6 +86,7 @@ def test_estop_stops_and_refuses(rig):
     assert statuses(got) == [(1, cf.REFUSED, 0)]
     beats = [s for n, _, s in got if n == "Heartbeat"]
     assert beats and beats[-1]["State"] == cf.ESTOPPED and beats[-1]["FaultCode"] == cf.F_ESTOP
+    assert [s["FaultCode"] for n, _, s in got if n == "Fault"] == [cf.F_ESTOP]
     host.send(cf.encode("EStop", 2, Engage=0))
     move(host, 2, 0, 1)  # seq 1 was never executed: 2 is new and is
     assert statuses(frames(host, robot))[-1] == (2, cf.DONE, 1)
@@ -121,6 +122,7 @@ def test_holds_while_the_host_is_silent(rig):
     assert statuses(got) == [(1, cf.REFUSED, 0)] and body.pose() == 0
     beat = [s for n, _, s in got if n == "Heartbeat"][-1]
     assert (beat["State"], beat["FaultCode"]) == (cf.FAULTED, cf.F_LINK)
+    assert [s["FaultCode"] for n, _, s in got if n == "Fault"] == [cf.F_LINK]  # said once
     host.send(cf.encode("HostBeat", 2, Counter=2))  # back: it resumes
     move(host, 2, 0, 1)
     assert statuses(frames(host, robot))[-1] == (2, cf.DONE, 1)

@@ -92,6 +92,9 @@ def test_signed_rover_reaches_its_cells(rovers):
     assert triples(got) == [(k, c, True) for k, c in enumerate(PATH)]
     assert r.rover.executed == list(enumerate(PATH)) and r.body.pose() == 12 and hal.pose() == 12
     assert r.rover.armed and hal.armed
+    r.rover.battery = 57
+    pump(hal, 0.2)
+    assert hal.health() == (0.57, 0, True)  # SYS_STATUS battery, no fault, link up
     s, t = hal.signing(), r.rover.signing()
     assert s["goodsig_count"] > 0 and t["goodsig_count"] > 0
     assert s["badsig_count"] == s["unsigned_count"] == t["badsig_count"] == t["unsigned_count"] == 0
