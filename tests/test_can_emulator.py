@@ -31,8 +31,9 @@ def rig():
 
 
 def frames(host, robot, seconds=0.05):
-    out, end = [], time.monotonic() + seconds
-    while time.monotonic() < end:
+    """Frames for ``seconds``, and on while a move is under way (bounded: a loaded machine)."""
+    out, end, limit = [], time.monotonic() + seconds, time.monotonic() + 5
+    while time.monotonic() < end or (robot.current is not None and not robot.stalled and time.monotonic() < limit):
         robot.step()
         m = host.recv(0.001)
         while m is not None:
@@ -63,7 +64,7 @@ def test_a_seq_executes_once_and_a_repeat_gets_its_status(rig):
 
 def test_one_command_at_a_time(rig):
     host, robot, body = rig
-    body.speed = 1.0  # a 1 s move
+    body.speed = 4.0  # a 250 ms move
     move(host, 1, 0, 1)
     move(host, 2, 1, 2)
     got = statuses(frames(host, robot))

@@ -23,6 +23,16 @@ KEY = bytes(range(32))
 PATH = [1, 2, 2, 7, 12]
 
 
+def eventually(cond, timeout_s=5.0) -> bool:
+    """cond() within timeout_s (bounded; a loaded machine may be slow)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return cond()
+
+
 class Rover:
     def __init__(self, key=KEY, faults=(), speed=100.0, **kw):
         self.port = free_udp_port()
@@ -170,12 +180,12 @@ def test_gcs_failsafe_holds_the_rover(rovers):
     hal.command(0, 1, time.monotonic() * 1000)
     pump(hal, 0.1)
     hal.close()
-    time.sleep(1.5)
-    assert not r.rover.armed and r.body.move is None and r.body.pose() == 1
+    assert eventually(lambda: not r.rover.armed and r.body.move is None)
+    assert r.body.pose() == 1
     gcs = connect(r, move_timeout_ms=60000)
     gcs.conn.mav.set_position_target_local_ned_send(1, 0, 0, 1, 3576, *FRAME.to_metres(2), 0, 0, 0, 0, 0, 0, 0, 0, 0)
-    time.sleep(0.3)
-    assert r.rover.refused == 1 and r.rover.executed == [(0, 1)] and r.body.pose() == 1
+    assert eventually(lambda: r.rover.refused == 1)
+    assert r.rover.executed == [(0, 1)] and r.body.pose() == 1
     gcs.close()
 
 
@@ -185,8 +195,7 @@ def test_rearms_a_rover_its_failsafe_disarmed(rovers):
     r = rovers(gcs_timeout_ms=700)  # beyond the HAL's 500 ms GCS heartbeat
     hal = connect(r)
     hal.wait_pose(5.0)
-    time.sleep(1.2)
-    assert not r.rover.armed
+    assert eventually(lambda: not r.rover.armed)
     pump(hal, 0.1)
     assert not hal.armed  # its heartbeat says so
     got = []

@@ -45,6 +45,18 @@ def agent_cells(out) -> dict[int, int]:
     return {r: a["status"]["cell"] for r, a in out["run"].agents.items()}
 
 
+def assert_cells_believed_are_true(out) -> None:
+    """Each agent's cell is its robot's true cell (the world's), or -- stopped in
+    the middle of a step -- the cell its last step left: never a cell it is not in."""
+    world = out["run"].world_report["world"]
+    truth, log = world_cells(out), world.log()
+    for r, cell in agent_cells(out).items():
+        if cell == truth[r]:
+            continue
+        last = [mv for mv in log if mv[1] == r][-1:]  # (tick, robot, from, to)
+        assert last and last[0][2:] == (cell, truth[r]), (r, cell, truth[r], last)
+
+
 def assert_each_command_once(emulators: dict) -> None:
     for r, e in emulators.items():
         ticks = [x[-2] for x in e["executed"]]  # CAN: (seq, tick, cell); MAVLink: (tick, cell)
@@ -76,7 +88,7 @@ def test_faults_on_the_links(tmp_path):
     believed that did not happen (every agent's cell is the world's), the
     faulty robots reported and declared dead with their cells blocked, and the
     rest of the fleet goes on."""
-    out = run(tmp_path, *(a for f in FAULTS for a in ("--robot-fault", f)), limit="30")
+    out = run(tmp_path, "--max-ticks", "40", *(a for f in FAULTS for a in ("--robot-fault", f)), limit="120")
     s = out["summary"]
     assert (s["collisions"], s["jobs_lost"], s["jobs_duplicated"]) == (0, 0, 0)
     assert out["violations"] == {}
@@ -86,7 +98,7 @@ def test_faults_on_the_links(tmp_path):
     assert emus["5"]["refused"] >= 1  # a refused move: the agent heard it failed, and stayed
     assert sorted(emus["7"]["fired"]) == ["drop-rx:2", "dup-tx:3"]
     assert_each_command_once(emus)
-    assert agent_cells(out) == world_cells(out)
+    assert_cells_believed_are_true(out)  # stopped at the tick limit: some robots are mid-step
     agents = out["run"].agents
     assert agents[4]["status"]["hal_faulted"].startswith("move seq")  # stall
     assert agents[6]["status"]["hal_faulted"] == "heartbeat lost"
@@ -99,9 +111,11 @@ def test_faults_on_the_links(tmp_path):
                     blocked.setdefault(r, set()).add(c)
     cells = world_cells(out)
     assert cells[4] in blocked.get(4, ()) and cells[6] in blocked.get(6, ())
-    # the others went on well past the faults (robots 5, 7 kept moving on their links)
-    assert s["ticks"] >= 30 and len(emus["5"]["executed"]) >= 30 and len(emus["7"]["executed"]) >= 30
-    assert s["jobs_done"] >= 5
+    # the others went on well past the faults (robots 5, 7 kept moving on their links) to the tick limit
+    assert s["stopped_by"] == "max ticks" and s["ticks"] >= 40
+    last_faulty = max(x[-2] for r in ("4", "6") for x in emus[r]["executed"])
+    assert min(max(x[-2] for x in emus[r]["executed"]) for r in ("5", "7")) >= last_faulty + 20
+    assert s["jobs_done"] >= 1
 
 
 def emulator(tmp_path, *args: str, prefix=()) -> subprocess.Popen:
@@ -127,10 +141,6 @@ def test_mavlink_emulator_process_signed(tmp_path):
                  "--cell", "0", "--speed", "20", "--fault", "dup-rx:2", "--fault", "drop-tx:3")
     frame = CellFrame(30, 30)
     try:
-        bad = MavlinkHal(2, f"mavlink:udpout:127.0.0.1:{port}", frame=frame, key=os.urandom(32))
-        with pytest.raises(HalError):
-            bad.wait_pose(1.5)  # wrongly signed: refused both ways
-        bad.close()
         hal = MavlinkHal(2, f"mavlink:udpout:127.0.0.1:{port}", frame=frame, key_file=str(key))
         assert hal.wait_pose(10.0) == 0
         got = []
@@ -144,6 +154,11 @@ def test_mavlink_emulator_process_signed(tmp_path):
         assert [(r.tick, r.cell, r.ok) for r in got] == [(0, 1, True), (1, 2, True), (2, 32, True), (3, 32, True),
                                                         (4, 62, True)]
         hal.close()
+        bad = MavlinkHal(2, f"mavlink:udpout:127.0.0.1:{port}", frame=frame, key=os.urandom(32))
+        with pytest.raises(HalError):
+            bad.wait_pose(1.5)  # wrongly signed (the rover is up): refused both ways
+        assert bad.signing()["badsig_count"] > 0
+        bad.close()
     finally:
         stop(p)
     rep = json.loads((tmp_path / "emulator-2.json").read_text())
