@@ -11,10 +11,12 @@ its cell from ``LOCAL_POSITION_NED``.
 A command is a ``SET_POSITION_TARGET_LOCAL_NED`` (``MAV_FRAME_LOCAL_NED``,
 position-only mask) for the cell's centre with the tick in
 ``time_boot_ms`` (see ``hal.mavlink_link``). It is re-sent until the
-vehicle echoes the target for that tick (an absolute target sent twice
-moves a rover once); it is done when ``LOCAL_POSITION_NED`` is within
-``tolerance_m`` of the target, failed when the vehicle's echo for the tick
-gives it up (its own spot instead).
+vehicle echoes the target (``POSITION_TARGET_LOCAL_NED``: by its tick, or
+by its position from an autopilot that stamps its own time; an absolute
+target sent twice moves a rover once) or reaches it; it is done when
+``LOCAL_POSITION_NED`` is within ``tolerance_m`` of the target, failed when
+the vehicle's echo for the tick gives it up (its own spot instead). A
+stock autopilot that echoes nothing is judged by its position alone.
 
 Supervision: no vehicle heartbeat for ``heartbeat_timeout_ms`` (2.5 s: two
 missed beats of a 1 Hz autopilot), or a move not done ``move_timeout_ms``
@@ -147,6 +149,9 @@ class MavlinkHal(Hal):
 
     def _echo(self, tick_low: int, x: float, y: float) -> None:
         tick = next((k for k in self.pending if k % TICK_MOD == tick_low), None)
+        if tick is None:  # a stock autopilot stamps its own time: our target by its position
+            tick = next((k for k, p in sorted(self.pending.items())
+                         if abs(x - p[1]) <= MATCH_M and abs(y - p[2]) <= MATCH_M), None)
         if tick is None or self.faulted:
             self.repeats += 1
             return
@@ -161,8 +166,8 @@ class MavlinkHal(Hal):
     def _arrivals(self) -> None:
         if self.xy is None or self.faulted:
             return
-        for tick, p in sorted(self.pending.items()):
-            if p[4] is not None and abs(self.xy[0] - p[1]) <= self.tolerance_m and abs(self.xy[1] - p[2]) <= self.tolerance_m:
+        for tick, p in sorted(self.pending.items()):  # (at the target: done, echoed or not)
+            if abs(self.xy[0] - p[1]) <= self.tolerance_m and abs(self.xy[1] - p[2]) <= self.tolerance_m:
                 del self.pending[tick]
                 self.results.append(MoveResult(tick, p[0], True, ""))
 

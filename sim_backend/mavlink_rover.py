@@ -27,7 +27,13 @@ from .robot_faults import FaultPlan
 class MavlinkRover:
     def __init__(self, robot: int, url: str, body: Hal, frame: CellFrame, key: bytes | None = None,
                  faults: FaultPlan | None = None, heartbeat_ms: float = 200.0, position_ms: float = 100.0,
-                 gcs_timeout_ms: float = 3000.0) -> None:
+                 gcs_timeout_ms: float = 3000.0, echo: str = "tick") -> None:
+        """``echo``: "tick" echoes a target with its tick (the DiRAC
+        convention), "boot" with the rover's own boot time as a stock
+        autopilot does, "none" not at all."""
+        if echo not in ("tick", "boot", "none"):
+            raise ValueError(f"echo must be tick, boot or none, not {echo!r}")
+        self.echo = echo
         self.robot, self.body, self.frame = robot, body, frame
         self.sysid = robot % 250 + 1
         self.conn = connect(url, self.sysid, key)
@@ -134,6 +140,10 @@ class MavlinkRover:
             self.held[low] = (x, y)
             for k in sorted(self.held)[:-8]:
                 del self.held[k]
+        if self.echo == "none":
+            return
+        if self.echo == "boot":
+            low = int(time.monotonic() * 1000.0) % TICK_MOD
         f = self.faults.hit("tx", ("drop-tx", "dup-tx"))
         if f == "drop-tx":
             self.dropped += 1

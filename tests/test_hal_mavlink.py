@@ -227,3 +227,20 @@ def test_key_from_file_and_env(tmp_path, monkeypatch):
     assert load_key() == KEY
     monkeypatch.delenv("DIRAC_MAVLINK_KEY")
     assert load_key() is None
+
+
+@pytest.mark.parametrize("echo", ["boot", "none"])
+def test_a_stock_autopilots_echo_or_none_still_drives_the_rover(rovers, echo):
+    """An autopilot that stamps the echo with its own time, or sends none:
+    the target is matched by its position, the move judged by
+    LOCAL_POSITION_NED; each cell once, none believed before it is reached."""
+    r = rovers(echo=echo)
+    hal = connect(r)
+    got = drive(hal, PATH)
+    assert triples(got) == [(k, c, True) for k, c in enumerate(PATH)]
+    assert r.rover.executed == list(enumerate(PATH)) and r.body.pose() == 12 and hal.pose() == 12
+
+
+def test_an_unknown_echo_mode_is_refused():
+    with pytest.raises(ValueError, match="echo"):
+        MavlinkRover(4, "udpin:127.0.0.1:1", FreeBody(4, 0, FRAME), FRAME, echo="sometimes")
