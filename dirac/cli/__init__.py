@@ -7,9 +7,10 @@ import sys
 
 from ..world.errors import MapFormatError
 from ..world.grid import CellError
-from . import demo, launch, lifelong, mapf, sim, spy
+from . import demo, launch, lifelong, mapf, render, sim, spy, viz
 
-COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "launch": launch, "demo": demo, "spy": spy}
+COMMANDS = {"mapf": mapf, "lifelong": lifelong, "sim": sim, "launch": launch, "demo": demo, "spy": spy,
+            "viz": viz, "render": render}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -31,7 +31,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--isolate", action="store_true", help="a private network namespace for the run (root)")
     p.add_argument("--transport", default="lcm", choices=("lcm", "dds"), help="the robots' bus (default lcm)")
     p.add_argument("--lcm-url", help="udpm://... (needs --isolate) or tcpq://127.0.0.1:PORT")
-    p.add_argument("--record", metavar="FILE", help="lcm-logger log of all traffic")
     p.add_argument("--time-limit", type=float, default=120.0, metavar="S", help="wall seconds after the start (default 120)")
     p.add_argument("--run-dir", help="reports, logs and state dirs (default: a new temp dir)")
     p.add_argument("--png", metavar="FILE", help="a picture of the run (map, zones, leaders, paths)")

@@ -45,6 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="every robot decodes every payload and runs its own planner")
     p.add_argument("--sweep", type=int, metavar="N", help="run N seeds from --seed with random faults")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--record", metavar="FILE",
+                   help="an LCM log of all traffic (lcm-logger's format; dirac sim: at simulated time)")
 
 
 def scenario(args: argparse.Namespace, seed: int, faults: FaultPlan | None = None) -> Scenario:
@@ -67,7 +69,13 @@ def run(args: argparse.Namespace) -> int:
         return _sweep(args)
     sc = scenario(args, args.seed)
     progress = Progress(args.max_ticks, "sim", enabled=not args.json)
-    res = FleetSim(sc, progress=lambda t, d, n: progress(t, d)).run()
+    fleet = FleetSim(sc, progress=lambda t, d, n: progress(t, d))
+    log = _recorder(args, fleet) if getattr(args, "record", None) else None
+    try:
+        res = fleet.run()
+    finally:
+        if log is not None:
+            log.close()
     progress.close()
     emit(res.summary, args.json, f"dirac sim: {args.agents} robots, {len(sc.jobs)} jobs, seed {args.seed}")
     s = res.summary
@@ -82,6 +90,18 @@ def run(args: argparse.Namespace) -> int:
               f"(--max-ticks {args.max_ticks})", file=sys.stderr)
         return UNFINISHED
     return 0
+
+
+def _recorder(args: argparse.Namespace, fleet: FleetSim):
+    """A log of the run: the scenario first, then each publication on its
+    channel at its simulated time (replays and renders like a launched run)."""
+    from ..viz.log import LogWriter
+
+    meta = {"map": args.map, "zones": args.zones, "overlap": args.overlap, "agents": args.agents,
+            "seed": args.seed, "step_ms": fleet.sc.step_ms, "source": "dirac sim"}
+    log = LogWriter(args.record, meta)
+    fleet.tap = log.write
+    return log
 
 
 def _sweep(args: argparse.Namespace) -> int:

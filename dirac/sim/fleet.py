@@ -93,6 +93,7 @@ def random_starts(grid: Grid, n: int, rng: np.random.Generator) -> list[Cell]:
 class FleetSim(FaultDriver):
     def __init__(self, sc: Scenario, progress: Progress | None = None) -> None:
         self.sc, self.progress = sc, progress
+        self.tap: Callable[[float, str, bytes], None] | None = None  # sees every publication (dirac sim --record)
         self.n = len(sc.starts)
         self.rng = np.random.default_rng([sc.seed, 7])
         self.world = World(sc.grid, dict(enumerate(sc.starts)), step_ms=sc.step_ms,
@@ -201,6 +202,8 @@ class FleetSim(FaultDriver):
                 self.net.unsubscribe(src, o.channel)
 
     def _publish(self, src: int, p: Publish) -> None:
+        if self.tap is not None:
+            self.tap(self.now, p.channel, p.data)
         msg = self._decode_shared(p) if self.sc.share else None
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
