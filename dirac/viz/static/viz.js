@@ -14,7 +14,7 @@ const D = window.dirac = {
   meta: null, mode: null, robots: new Map(), zones: [], jobs: new Map(), mandates: [],
   tick: -1, t: 0, frame: 0, frames: 0, playing: false, speed: 1, superLeader: [-1, -1],
   error: null, problem: null, updates: 0, drawn: { robots: 0, zones: 0, jobs: 0, mandates: 0, leaders: 0 },
-  frameTimes: [], drawTimes: [], colourBy: "state", selected: null, connected: false,
+  frameTimes: [], drawTimes: [], colourBy: "state", selected: null, connected: false, cell: 8,
 };
 
 const $ = (id) => document.getElementById(id);
@@ -60,7 +60,7 @@ function onMeta(m) {
   $("source").textContent = `${m.mode}: ${m.source}` + (m.map ? ` · map ${m.map}` : "");
   if (m.error) { D.error = m.error; message(m.error, "error"); }
   else if (m.problem) { D.problem = m.problem; message(m.problem, "warning"); }
-  cell = Math.max(2, Math.floor(Math.min(720 / m.width, 720 / m.height)));
+  cell = D.cell = Math.max(2, Math.floor(Math.min(720 / m.width, 720 / m.height)));
   canvas.width = m.width * cell; canvas.height = m.height * cell;
   staticLayer = drawStatic(m);
   const sp = $("speed");
