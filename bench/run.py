@@ -18,6 +18,7 @@ BENCHMARKS: tuple[str, ...] = (
     "lifelong_bench",
     "fleet_bench",
     "scale_bench",
+    "viz_bench",  # frame time of the dirac viz page with 1,000 robots (headless Chromium)
     "process_bench",  # robot processes in real time (root: namespaces)
     "sweep_bench",  # 10,000 seeds: ~2 h on 2 cores (--quick: 500)
 )

@@ -118,6 +118,7 @@ class Viewer:
         reader = asyncio.create_task(read())
         frames, i, playing, speed = rep.frames, 0, True, 1.0
         try:
+            playing = len(frames) > 1
             await self._send_state(ws, frames[0], "full", playing, speed)
             while True:
                 timeout = None
@@ -143,6 +144,7 @@ class Viewer:
                     speed = float(cmd.get("value", 1)) if float(cmd.get("value", 1)) > 0 else speed
                 elif op == "seek":
                     i = max(0, min(len(frames) - 1, int(cmd.get("frame", 0))))
+                    playing = playing and i + 1 < len(frames)
                     await self._send_state(ws, frames[i], "full", playing, speed)
                     continue
                 await self._send_state(ws, None, "state", playing, speed, i)

@@ -14,7 +14,7 @@ const D = window.dirac = {
   meta: null, mode: null, robots: new Map(), zones: [], jobs: new Map(), mandates: [],
   tick: -1, t: 0, frame: 0, frames: 0, playing: false, speed: 1, superLeader: [-1, -1],
   error: null, problem: null, updates: 0, drawn: { robots: 0, zones: 0, jobs: 0, mandates: 0, leaders: 0 },
-  frameTimes: [], drawTimes: [], colourBy: "state", selected: null, connected: false, cell: 8,
+  frameTimes: [], drawTimes: [], msgTimes: [], colourBy: "state", selected: null, connected: false, cell: 8,
 };
 
 const $ = (id) => document.getElementById(id);
@@ -33,7 +33,12 @@ function connect() {
   ws = new WebSocket(`ws://${location.host}/ws`);
   D.ws = ws;
   ws.onopen = () => { D.connected = true; };
-  ws.onmessage = (e) => onMessage(JSON.parse(e.data));
+  ws.onmessage = (e) => {
+    const t0 = performance.now();
+    onMessage(JSON.parse(e.data));
+    D.msgTimes.push(performance.now() - t0);
+    if (D.msgTimes.length > 5000) D.msgTimes.shift();
+  };
   ws.onclose = () => {
     D.connected = false;
     if (!D.error) message("connection to the dirac viz server lost", "error");
