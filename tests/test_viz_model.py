@@ -150,3 +150,46 @@ def test_garbage_and_empty_logs_are_errors(tmp_path):
         read_log(e)
     with pytest.raises(LogError, match="cannot open"):
         read_log(tmp_path / "none.log")
+
+
+def test_a_launched_run_recorded_by_lcm_logger(tmp_path):
+    """tests/data/launch-4robots.log.gz: lcm-logger's log of a real `dirac launch`
+    (4 robot processes, 2x2 zones, 3 jobs; the command and the world's and job
+    controller's own reports at the end are in launch-4robots.json)."""
+    import gzip
+    import json
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    truth = json.loads((data / "launch-4robots.json").read_text())
+    log_path = tmp_path / "launch.log"
+    log_path.write_bytes(gzip.decompress((data / "launch-4robots.log.gz").read_bytes()))
+    log = read_log(log_path)
+    assert log.problem is None and log.scenario is None  # lcm-logger's: no scenario event
+    assert any(e.channel.startswith("DIRAC_HAL_FB_") for e in log.events)
+    scene = scene_of(None, zones="2x2")
+    last = frames(log.events, scene.layout)[-1]
+    world = truth["world"]
+    assert [r[1] for r in last["robots"]] == world["positions"]  # the world's ground truth
+    assert {z[0]: z[1] for z in last["zones"]} == {int(z): r for z, r in world["leader_of"].items()}
+    assert last["super"][0] == world["super"] and last["tick"] == world["max_tick"]
+    assert sum(j[2] == DONE for j in last["jobs"]) == truth["jobs"]["jobs_done"] == len(last["jobs"])
+    assert last["counts"]["undecodable"] == 0
+    assert last["counts"]["foreign"] == sum(e.channel == "LCM_SELF_TEST" for e in log.events) > 0  # lcm's own
+
+
+def test_recording_changes_nothing_in_the_run(tmp_path, capsys):
+    import json
+
+    from dirac.cli import main as dirac_main
+
+    base = ["sim", "--agents", "6", "--jobs", "4", "--seed", "5", "--json"]
+    assert dirac_main(base) == 0
+    plain = json.loads(capsys.readouterr().out)
+    log = tmp_path / "r.log"
+    assert dirac_main(base + ["--record", str(log)]) == 0
+    recorded_run = json.loads(capsys.readouterr().out)
+    assert recorded_run["digest"] == plain["digest"]
+    r = read_log(log)
+    assert r.problem is None and r.scenario["agents"] == 6 and r.scenario["source"] == "dirac sim"
+    assert len(r.events) > 100 and all(a.t_ms <= b.t_ms for a, b in zip(r.events, r.events[1:]))

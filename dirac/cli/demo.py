@@ -47,10 +47,16 @@ def run_launch(args: argparse.Namespace) -> int:
     largs = build_parser().parse_args([
         "launch", "--paper", "--agents", str(args.agents), "--jobs", str(args.jobs), "--zones", "3x3",
         "--job-spread", "skewed", "--seed", str(args.seed), "--isolate", "--time-limit", str(args.time_limit),
-        "--png", str(png), "--compare-sim"])
+        "--png", str(png), "--compare-sim", "--record", str(Path(args.out) / "demo-launch.log")])
     print(f"DiRAC demo: the paper's experiment as {args.agents} robot processes + world + job controller, "
           f"{args.jobs} jobs spread unevenly, 3x3 zones, LCM udpm in a private network namespace", flush=True)
-    return launch.run(largs)
+    status = launch.run(largs)
+    from . import render  # the recorded traffic, animated (dirac viz --replay plays the same log)
+
+    render.run(build_parser().parse_args(["render", largs.record, "--out", str(Path(args.out) / "demo-launch.gif"),
+                                          "--title", "dirac demo (recorded LCM traffic)"]))
+    print(f"replay in a browser: dirac viz --replay {largs.record}")
+    return status
 
 
 def run_planner(args: argparse.Namespace) -> int:

@@ -37,7 +37,8 @@ DEAD = 5
 OPEN, ASSIGNED, DONE = 0, 1, 2
 RATE_WINDOW_MS = 2000.0  # ticks/s counted over this much log time
 MANDATE_SHOWN = 20  # ticks a mandate stays drawn after the round that carries it out
-HAL_FEEDBACK = "DIRAC_HAL_FB_"
+HAL_FEEDBACK = "DIRAC_HAL_FB_"  # hal/sim.py's channels
+HAL_COMMANDS = "DIRAC_HAL_CMD"
 
 Row = list
 
@@ -65,6 +66,8 @@ class FleetModel:
         if ev.channel.startswith(HAL_FEEDBACK):
             self._hal_feedback(ev.data)
             return
+        if ev.channel == HAL_COMMANDS:
+            return  # the feedback says where the robot went
         try:
             zone, topic = parse_channel(ev.channel)
         except KeyError:
