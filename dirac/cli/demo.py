@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import random
+import sys
 import time
 from pathlib import Path
 
@@ -53,9 +54,12 @@ def run_launch(args: argparse.Namespace) -> int:
     status = launch.run(largs)
     from . import render  # the recorded traffic, animated (dirac viz --replay plays the same log)
 
-    render.run(build_parser().parse_args(["render", largs.record, "--out", str(Path(args.out) / "demo-launch.gif"),
-                                          "--title", "dirac demo (recorded LCM traffic)"]))
-    print(f"replay in a browser: dirac viz --replay {largs.record}")
+    try:
+        render.run(build_parser().parse_args(["render", largs.record, "--out", str(Path(args.out) / "demo-launch.gif"),
+                                              "--title", "dirac demo (recorded LCM traffic)"]))
+        print(f"replay in a browser: dirac viz --replay {largs.record}")
+    except ValueError as e:  # the run's own status stands; say why there is no animation
+        print(f"dirac demo: no animation of the recorded log: {e}", file=sys.stderr)
     return status
 
 

@@ -156,13 +156,18 @@ def _leaders(ax, f: dict, w: int, labels: bool) -> list:
     for z in f["zones"]:
         if z[1] in at:
             r, c = divmod(at[z[1]], w)
-            arts += ax.plot(c, r, "*", color="gold", ms=13, mec="k", mew=0.8, zorder=4)
-            if labels:
+            if labels:  # the final picture: a star and its name
+                arts += ax.plot(c, r, "*", color="gold", ms=13, mec="k", mew=0.8, zorder=4)
                 arts.append(ax.text(c + 0.6, r, f"L{z[0]}:r{z[1]}", fontsize=7, zorder=5))
+            else:  # an animation frame: a ring around the robot, which stays visible
+                arts += ax.plot(c, r, "o", mfc="none", mec="#f9a825", ms=11, mew=2, zorder=4)
     sup = f["super"][0]
     if sup in at:
         r, c = divmod(at[sup], w)
-        arts += ax.plot(c, r, "*", color="red", ms=8, mec="k", mew=0.5, zorder=5)
+        if labels:
+            arts += ax.plot(c, r, "*", color="red", ms=8, mec="k", mew=0.5, zorder=5)
+        else:
+            arts += ax.plot(c, r, "o", mfc="none", mec="#d50000", ms=15, mew=2, zorder=4)
     return arts
 
 
