@@ -163,7 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     if why:
         print(f"viz_bench: skipped: {why}", file=sys.stderr)
         return 0
+    import os
+
     seconds = 3.0 if args.quick else 8.0
+    load0 = os.getloadavg()[0]
     tmp = Path(tempfile.mkdtemp(prefix="dirac-viz-bench-"))
     rows = []
     plan = ((30, 1.0), (1000, 1.0), (1000, 4.0))
@@ -180,14 +183,13 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(r)
             print(f"viz_bench: {n} robots at {speed:g}x: rAF p50 {r['frame_p50']:.1f} ms p95 "
                   f"{r['frame_p95']:.1f} ms, draw p50 {r['draw_p50']:.2f} ms", file=sys.stderr, flush=True)
-    import os
     import platform
 
     import selenium
 
     text = (f"# dirac viz: frame time of the live page\n\n"
             f"Headless Chromium (Debian chromium, selenium {selenium.__version__}), {platform.machine()}, "
-            f"no GPU (--disable-gpu: software canvas), 2 cores shared (load average {os.getloadavg()[0]:.1f} at the end); {seconds:g} s measured per row after "
+            f"no GPU (--disable-gpu: software canvas), {os.cpu_count()} cores shared with other work (load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end: the frame times move with it); {seconds:g} s measured per row after "
             f"1 s of warm-up. Synthetic run: open {SIDE}x{SIDE} map, 4x4 zones, every robot moving every "
             f"100 ms round (each update carries every robot). rAF interval: time between the page's "
             f"requestAnimationFrame callbacks (what the viewer sees); draw: one full canvas redraw; update "

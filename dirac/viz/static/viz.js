@@ -158,22 +158,26 @@ function draw(now) {
   const w = D.meta.width;
   ctx.drawImage(staticLayer, 0, 0);
   const half = cell / 2;
-  // jobs: a cross per cell, batched by state
-  const jobPaths = [new Path2D(), new Path2D(), new Path2D()];
+  // jobs: a cross per cell, one path per state (no Path2D: nothing native to collect)
   let nj = 0;
-  for (const j of D.jobs.values()) {
-    if (j[1] < 0) continue;
-    const x = (j[1] % w) * cell, y = Math.floor(j[1] / w) * cell, p = jobPaths[j[2]];
-    p.moveTo(x + 1, y + 1); p.lineTo(x + cell - 1, y + cell - 1);
-    p.moveTo(x + cell - 1, y + 1); p.lineTo(x + 1, y + cell - 1);
-    nj++;
-  }
   ctx.lineWidth = Math.max(1, cell / 6);
-  for (let k = 2; k >= 0; k--) { ctx.strokeStyle = JOB_COLOURS[k]; ctx.stroke(jobPaths[k]); }
-  // robots: positions glide, batched by colour; intents as one path
+  for (let k = 2; k >= 0; k--) {
+    ctx.strokeStyle = JOB_COLOURS[k];
+    ctx.beginPath();
+    for (const j of D.jobs.values()) {
+      if (j[1] < 0 || j[2] !== k) continue;
+      const x = (j[1] % w) * cell, y = Math.floor(j[1] / w) * cell;
+      ctx.moveTo(x + 1, y + 1); ctx.lineTo(x + cell - 1, y + cell - 1);
+      ctx.moveTo(x + cell - 1, y + 1); ctx.lineTo(x + 1, y + cell - 1);
+      nj++;
+    }
+    ctx.stroke();
+  }
+  // robots: positions glide; intents first (one path), then squares batched by colour
   const byColour = new Map();
-  const intents = new Path2D();
   let nr = 0;
+  ctx.strokeStyle = "rgba(0,0,0,0.45)"; ctx.lineWidth = Math.max(1, cell / 8);
+  ctx.beginPath();
   for (const r of D.robots.values()) {
     const row = r.row;
     if (row[1] < 0) continue;
@@ -185,19 +189,16 @@ function draw(now) {
     if (!list) byColour.set(col, (list = []));
     list.push(r);
     if (row[2] >= 0 && row[2] !== row[1] && row[3] !== 5) {
-      intents.moveTo(r.x * cell + half, r.y * cell + half);
-      intents.lineTo((row[2] % w) * cell + half, Math.floor(row[2] / w) * cell + half);
+      ctx.moveTo(r.x * cell + half, r.y * cell + half);
+      ctx.lineTo((row[2] % w) * cell + half, Math.floor(row[2] / w) * cell + half);
     }
     nr++;
   }
-  ctx.strokeStyle = "rgba(0,0,0,0.45)"; ctx.lineWidth = Math.max(1, cell / 8);
-  ctx.stroke(intents);
-  const pad = Math.max(0.5, cell * 0.12);
+  ctx.stroke();
+  const pad = Math.max(0.5, cell * 0.12), side = cell - 2 * pad;
   for (const [col, list] of byColour) {
     ctx.fillStyle = col;
-    ctx.beginPath();
-    for (const r of list) ctx.rect(r.x * cell + pad, r.y * cell + pad, cell - 2 * pad, cell - 2 * pad);
-    ctx.fill();
+    for (const r of list) ctx.fillRect(r.x * cell + pad, r.y * cell + pad, side, side);
   }
   // leaders: a gold ring; the super-leader: a red one outside it
   let nl = 0;
