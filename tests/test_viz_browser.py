@@ -6,6 +6,7 @@ the server's output. The page's own state (window.dirac) is read back."""
 
 from __future__ import annotations
 
+import json
 import os
 import time
 
@@ -87,6 +88,7 @@ def test_tick_advances_and_controls_work(driver, server):
 
 def test_hover_shows_a_robots_state_and_screenshot(driver, server, tmp_path):
     from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.support.ui import Select
 
     driver.get(server.url)
     wait_for(driver, "window.dirac && dirac.updates > 0", what="the first picture")
@@ -103,6 +105,17 @@ def test_hover_shows_a_robots_state_and_screenshot(driver, server, tmp_path):
     assert tip.startswith("robot 5") and "state" in tip and "cell" in tip
     ActionChains(driver).click().perform()
     assert state(driver, "document.getElementById('selected').textContent").startswith("robot 5")
+    pixel = ("(() => { const r = dirac.robots.get(5), c = dirac.cell;"
+             " return Array.from(document.getElementById('map').getContext('2d')"
+             ".getImageData(Math.floor((r.x + 0.5) * c), Math.floor((r.y + 0.5) * c), 1, 1).data).slice(0, 3); })()")
+    assert state(driver, "dirac.robots.get(5).row[3]") == 0
+    assert state(driver, pixel) == [0x2E, 0x7D, 0x32]  # idle green, where the model puts robot 5
+    Select(driver.find_element("id", "colour")).select_by_value("zone")
+    zone = state(driver, "dirac.robots.get(5).row[4]")
+    colour = state(driver, f"ZONE_COLOURS[{zone}]")
+    want = [int(colour[k:k + 2], 16) for k in (1, 3, 5)]
+    wait_for(driver, f"JSON.stringify({pixel}) == '{json.dumps(want, separators=(',', ':'))}'",
+             what="robot 5 in its zone's colour")
     out = os.path.join(SCREENSHOTS or str(tmp_path), "viz-replay.png")
     assert driver.save_screenshot(out)
     assert os.path.getsize(out) > 20_000

@@ -193,3 +193,11 @@ def test_recording_changes_nothing_in_the_run(tmp_path, capsys):
     r = read_log(log)
     assert r.problem is None and r.scenario["agents"] == 6 and r.scenario["source"] == "dirac sim"
     assert len(r.events) > 100 and all(a.t_ms <= b.t_ms for a, b in zip(r.events, r.events[1:]))
+
+
+def test_record_is_for_one_run(tmp_path, capsys):
+    from dirac.cli import main as dirac_main
+
+    assert dirac_main(["sim", "--sweep", "2", "--record", str(tmp_path / "r.log")]) == 2
+    assert "not a --sweep" in capsys.readouterr().err
+    assert not (tmp_path / "r.log").exists()

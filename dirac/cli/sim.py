@@ -66,6 +66,8 @@ def scenario(args: argparse.Namespace, seed: int, faults: FaultPlan | None = Non
 
 def run(args: argparse.Namespace) -> int:
     if args.sweep:
+        if args.record:
+            raise ValueError("--record records one run, not a --sweep")
         return _sweep(args)
     sc = scenario(args, args.seed)
     progress = Progress(args.max_ticks, "sim", enabled=not args.json)

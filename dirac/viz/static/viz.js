@@ -79,6 +79,7 @@ function onMeta(m) {
   $("seek").max = Math.max(0, m.frames - 1);
   $("seek").disabled = live; sp.disabled = live; $("play").disabled = live;
   D.zones = m.zones.map((z) => [z[0], -1, -1, -1, 0, 0, 0, 0]);
+  if (live && !m.error && !m.problem) message(`listening on ${m.source}: no DiRAC traffic yet`, "warning");
   legend();
   dirty = true;
 }
@@ -112,6 +113,7 @@ function drawStatic(m) {
 function onPicture(p, full) {
   const now = performance.now();
   if (full) { D.robots.clear(); D.jobs.clear(); }
+  if (D.updates === 0 && D.mode === "live" && !D.error && !D.problem) message("", "");
   for (const r of p.robots) {
     const old = D.robots.get(r[0]);
     const fromX = old && !full ? old.x : r[1] % D.meta.width;
@@ -211,6 +213,12 @@ function draw(now) {
   };
   for (const id of leaderSet()) ring(id, "#f9a825", cell * 0.75);
   if (D.superLeader[0] >= 0) ring(D.superLeader[0], "#d50000", cell * 1.1);
+  // each zone's tick and robots, under its name
+  ctx.fillStyle = "#1e6fd0"; ctx.font = `${Math.max(10, cell - 1)}px sans-serif`;
+  for (const z of D.zones) {
+    const mz = D.meta.zones[z[0]];
+    if (mz) ctx.fillText(`tick ${z[3]} · ${z[4]} robots`, mz[3] * cell + 3, mz[1] * cell + 2 * Math.max(10, cell) + 3);
+  }
   // mandates: an arrow from zone centre to zone centre
   ctx.strokeStyle = "#8e24aa"; ctx.fillStyle = "#8e24aa"; ctx.lineWidth = Math.max(2, cell / 3);
   for (const md of D.mandates) arrow(md);
