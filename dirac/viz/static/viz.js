@@ -100,11 +100,11 @@ function drawStatic(m) {
     c.fillStyle = "#ffffff00";
   }
   c.setLineDash([5, 4]); c.strokeStyle = "#1e6fd0"; c.lineWidth = 1.5;
-  c.font = `${Math.max(10, cell)}px sans-serif`;
+  c.font = "bold 12px sans-serif";
   for (const z of m.zones) {
     const [id, r0, r1, c0, c1] = z;
     c.strokeRect(c0 * cell + 0.5, r0 * cell + 0.5, (c1 - c0 + 1) * cell - 1, (r1 - r0 + 1) * cell - 1);
-    c.fillStyle = "#1e6fd0"; c.fillText(`z${id}`, c0 * cell + 3, r0 * cell + Math.max(10, cell) + 1);
+    c.fillStyle = "#1e6fd0"; c.fillText(`z${id}`, c0 * cell + 3, r0 * cell + 13);
   }
   c.setLineDash([]);
   return off;
@@ -214,10 +214,10 @@ function draw(now) {
   for (const id of leaderSet()) ring(id, "#f9a825", cell * 0.75);
   if (D.superLeader[0] >= 0) ring(D.superLeader[0], "#d50000", cell * 1.1);
   // each zone's tick and robots, under its name
-  ctx.fillStyle = "#1e6fd0"; ctx.font = `${Math.max(10, cell - 1)}px sans-serif`;
+  ctx.fillStyle = "#1e6fd0"; ctx.font = "11px sans-serif";
   for (const z of D.zones) {
     const mz = D.meta.zones[z[0]];
-    if (mz) ctx.fillText(`tick ${z[3]} · ${z[4]} robots`, mz[3] * cell + 3, mz[1] * cell + 2 * Math.max(10, cell) + 3);
+    if (mz) ctx.fillText(`tick ${z[3]} · ${z[4]} robots`, mz[3] * cell + 3, mz[1] * cell + 26);
   }
   // mandates: an arrow from zone centre to zone centre
   ctx.strokeStyle = "#8e24aa"; ctx.fillStyle = "#8e24aa"; ctx.lineWidth = Math.max(2, cell / 3);
@@ -248,7 +248,7 @@ function arrow(md) {
   ctx.beginPath(); ctx.moveTo(hx + ux * head, hy + uy * head);
   ctx.lineTo(hx - uy * head * 0.6, hy + ux * head * 0.6); ctx.lineTo(hx + uy * head * 0.6, hy - ux * head * 0.6);
   ctx.closePath(); ctx.fill();
-  ctx.font = `${Math.max(11, cell)}px sans-serif`;
+  ctx.font = "bold 13px sans-serif";
   ctx.fillText(`${md[2]}`, (sx + hx) / 2 + 4, (sy + hy) / 2 - 4);
 }
 
