@@ -19,7 +19,10 @@ const D = window.dirac = {
 
 const $ = (id) => document.getElementById(id);
 const canvas = $("map");
-const ctx = canvas.getContext("2d");
+// Two canvases: the map, drawn once (base), under the fleet, redrawn every frame
+// (map). CPU-backed: without a GPU an "accelerated" canvas is emulated, and slower.
+const ctx = canvas.getContext("2d", { willReadFrequently: true });
+const base = $("base");
 let cell = 8, staticLayer = null, ws = null, dirty = true;
 
 function message(text, kind) {
@@ -66,7 +69,7 @@ function onMeta(m) {
   if (m.error) { D.error = m.error; message(m.error, "error"); }
   else if (m.problem) { D.problem = m.problem; message(m.problem, "warning"); }
   cell = D.cell = Math.max(2, Math.floor(Math.min(720 / m.width, 720 / m.height)));
-  canvas.width = m.width * cell; canvas.height = m.height * cell;
+  canvas.width = base.width = m.width * cell; canvas.height = base.height = m.height * cell;
   staticLayer = drawStatic(m);
   const sp = $("speed");
   sp.innerHTML = "";
@@ -85,8 +88,7 @@ function onMeta(m) {
 }
 
 function drawStatic(m) {
-  const off = document.createElement("canvas");
-  off.width = canvas.width; off.height = canvas.height;
+  const off = base;
   const c = off.getContext("2d");
   c.fillStyle = "#ffffff"; c.fillRect(0, 0, off.width, off.height);
   c.fillStyle = "#4a4a4a";
@@ -158,7 +160,7 @@ function leaderSet() {
 function draw(now) {
   const t0 = performance.now();
   const w = D.meta.width;
-  ctx.drawImage(staticLayer, 0, 0);
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
   const half = cell / 2;
   // jobs: a cross per cell, one path per state (no Path2D: nothing native to collect)
   let nj = 0;
