@@ -23,7 +23,7 @@ const canvas = $("map");
 // (map). CPU-backed: without a GPU an "accelerated" canvas is emulated, and slower.
 const ctx = canvas.getContext("2d", { willReadFrequently: true });
 const base = $("base");
-let cell = 8, staticLayer = null, ws = null, dirty = true;
+let cell = 8, staticLayer = null, ws = null, dirty = true, animUntil = 0; // redraw only while something changes
 
 function message(text, kind) {
   const m = $("message");
@@ -130,6 +130,7 @@ function onPicture(p, full) {
   D.updates++;
   panel();
   dirty = true;
+  animUntil = now + ANIM_MS;
 }
 
 function onPlayState(s) {
@@ -261,7 +262,10 @@ function loop(now) {
     if (D.frameTimes.length > 5000) D.frameTimes.shift();
   }
   lastFrame = now;
-  if (D.meta && staticLayer) draw(now);
+  if (D.meta && staticLayer && (dirty || now < animUntil + 20)) {
+    dirty = false;
+    draw(now);
+  }
   requestAnimationFrame(loop);
 }
 
@@ -326,7 +330,7 @@ canvas.addEventListener("mousemove", (ev) => {
   tip.hidden = false;
 });
 canvas.addEventListener("mouseleave", () => { $("tip").hidden = true; });
-canvas.addEventListener("click", (ev) => { D.selected = robotAt(ev); showSelected(); });
+canvas.addEventListener("click", (ev) => { D.selected = robotAt(ev); showSelected(); dirty = true; });
 $("play").addEventListener("click", () => send({ cmd: D.playing ? "pause" : "play" }));
 $("speed").addEventListener("change", (e) => send({ cmd: "speed", value: Number(e.target.value) }));
 $("seek").addEventListener("change", (e) => send({ cmd: "seek", frame: Number(e.target.value) }));
