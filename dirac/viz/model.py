@@ -53,6 +53,7 @@ class FleetModel:
     super_leader: list = field(default_factory=lambda: [-1, -1])  # [robot, term]
     declared: dict[int, frozenset[int]] = field(default_factory=dict)  # zone -> declared dead in its latest snapshot
     zone_ticks: dict[int, list[tuple[float, int]]] = field(default_factory=dict)  # zone -> [(t_ms, tick)] recent
+    shown: dict[tuple[str, int], Row] = field(default_factory=dict)  # the rows last pictured (shared, never mutated)
     max_tick: int = -1
     t_ms: float = 0.0
     messages: int = 0
@@ -243,10 +244,20 @@ class FleetModel:
         shown = [row for _, row in sorted(self.mandates.items())
                  if self.zones.get(row[0], [0, 0, 0, -1])[3] <= row[3] + MANDATE_SHOWN]
         return {"t": round(self.t_ms, 1), "tick": self.max_tick, "super": list(self.super_leader),
-                "robots": [list(self.robots[r]) for r in sorted(self.robots)],
-                "zones": zones, "jobs": [list(self.jobs[j]) for j in sorted(self.jobs)],
+                "robots": [self._shown("r", self.robots[r]) for r in sorted(self.robots)],
+                "zones": zones, "jobs": [self._shown("j", self.jobs[j]) for j in sorted(self.jobs)],
                 "mandates": [list(r) for r in shown],
                 "counts": {"messages": self.messages, "undecodable": self.undecodable, "foreign": self.foreign}}
+
+
+    def _shown(self, kind: str, row: Row) -> Row:
+        """A copy of ``row``, the same object as in the last picture when it did
+        not change: a long replay's frames share their unchanged rows."""
+        key = (kind, row[0])
+        last = self.shown.get(key)
+        if last != row:
+            last = self.shown[key] = list(row)
+        return last
 
 
 def _rate(hist: list[tuple[float, int]]) -> float:
