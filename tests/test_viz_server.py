@@ -79,7 +79,13 @@ def test_replay_protocol(server):
         assert json.loads(ws.recv(timeout=10))["i"] == frames_total - 1  # clamped
         ws.send(json.dumps({"cmd": "speed", "value": 8}))
         assert json.loads(ws.recv(timeout=10))["speed"] == 8
-        ws.send("not json")  # ignored
+        for junk in ("not json", "[1]", json.dumps({"cmd": "speed", "value": "fast"}),
+                     json.dumps({"cmd": "speed", "value": -1}), json.dumps({"cmd": "seek", "frame": None})):
+            ws.send(junk)  # ignored, or the state unchanged
+        states = [json.loads(ws.recv(timeout=10)) for _ in range(2)]
+        assert [(m["type"], m["speed"]) for m in states] == [("state", 8), ("state", 8)]
+        seek = json.loads(ws.recv(timeout=10))
+        assert seek["type"] == "full" and seek["i"] == frames_total - 1
         ws.send(json.dumps({"cmd": "play"}))  # at the end: starts over
         got = [json.loads(ws.recv(timeout=10)) for _ in range(3)]
         assert got[0]["type"] == "state" and got[0]["playing"] is True

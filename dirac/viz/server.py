@@ -110,9 +110,11 @@ class Viewer:
         async def read() -> None:
             async for text in ws:
                 try:
-                    await commands.put(json.loads(text))
+                    cmd = json.loads(text)
                 except ValueError:
-                    pass
+                    continue
+                if isinstance(cmd, dict):
+                    await commands.put(cmd)
             await commands.put(None)
 
         reader = asyncio.create_task(read())
@@ -141,9 +143,9 @@ class Viewer:
                 elif op == "pause":
                     playing = False
                 elif op == "speed":
-                    speed = float(cmd.get("value", 1)) if float(cmd.get("value", 1)) > 0 else speed
+                    speed = _number(cmd.get("value"), speed, float)
                 elif op == "seek":
-                    i = max(0, min(len(frames) - 1, int(cmd.get("frame", 0))))
+                    i = max(0, min(len(frames) - 1, _number(cmd.get("frame"), i, int)))
                     playing = playing and i + 1 < len(frames)
                     await self._send_state(ws, frames[i], "full", playing, speed)
                     continue
@@ -195,6 +197,15 @@ class Viewer:
             text = json.dumps(msg, separators=(",", ":"))
             for ws in list(self.clients):
                 await _send_quiet(ws, text)
+
+
+def _number(value, default, kind):
+    """A page's number (a speed > 0, a frame), or ``default`` for anything else."""
+    try:
+        x = kind(value)
+    except (TypeError, ValueError, OverflowError):
+        return default
+    return x if x == x and (kind is int or 0 < x < 1e6) else default
 
 
 async def _send_quiet(ws: ServerConnection, msg) -> None:
