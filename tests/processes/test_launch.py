@@ -69,3 +69,19 @@ def test_over_dds_the_same_digest_as_over_lcm(first, tmp_path):
     dds = run_launch(tmp_path, "--transport", "dds")
     assert_clean(dds)
     assert dds["summary"]["digest"] == out["summary"]["digest"]
+
+
+def test_record_draws_the_run(first):
+    """dirac viz / dirac render's model of the recorded log ends where the world did."""
+    from dirac.viz.log import read_log
+    from dirac.viz.model import DONE, frames
+    from dirac.viz.scene import scene_of
+
+    out, rec = first
+    log = read_log(rec)
+    assert log.problem is None, log.problem
+    last = frames(log.events, scene_of(None, zones="2x2").layout)[-1]
+    run = out["run"]
+    assert [r[1] for r in last["robots"]] == [run.world.cell_of(r) for r in range(N)]
+    assert {z[0]: z[1] for z in last["zones"]} == {int(z): r for z, r in run.world_report["leader_of"].items()}
+    assert sum(j[2] == DONE for j in last["jobs"]) == out["summary"]["jobs_done"] == len(last["jobs"])
