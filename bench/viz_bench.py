@@ -114,6 +114,20 @@ def synthetic_log(path: Path, n: int, seed: int = 0) -> None:
     log.close()
 
 
+# One full redraw and its rasterisation: getImageData waits for the canvas's
+# pixels (paused, so nothing else runs), 50 times.
+FLUSHED = """
+const xs = [];
+for (let i = 0; i < 50; i++) {
+  const a = performance.now();
+  draw(a + 1000);
+  ctx.getImageData(0, 0, 1, 1);
+  xs.push(performance.now() - a);
+}
+return xs;
+"""
+
+
 def pct(xs: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(xs), q)) if xs else float("nan")
 
@@ -133,22 +147,27 @@ def measure(driver, log: Path, speed: float, seconds: float) -> dict:
             "return {frames: dirac.frameTimes, draws: dirac.drawTimes, msgs: dirac.msgTimes,"
             " updates: dirac.updates - dirac._u0, ms: performance.now() - dirac._t0, robots: dirac.drawn.robots,"
             " playing: dirac.playing};")
+        driver.execute_script("dirac.send({cmd: 'pause'});")
+        time.sleep(0.3)
+        flushed = driver.execute_script(FLUSHED)
     return {"speed": speed, "robots": got["robots"], "updates_per_s": got["updates"] * 1000 / got["ms"],
             "frames": len(got["frames"]), "fps": len(got["frames"]) * 1000 / got["ms"],
             "frame_p50": pct(got["frames"], 50), "frame_p95": pct(got["frames"], 95),
             "draw_p50": pct(got["draws"], 50), "draw_p95": pct(got["draws"], 95),
-            "msg_p50": pct(got["msgs"], 50), "msg_p95": pct(got["msgs"], 95), "still_playing": got["playing"]}
+            "msg_p50": pct(got["msgs"], 50), "msg_p95": pct(got["msgs"], 95), "still_playing": got["playing"],
+            "flushed_p50": pct(flushed, 50), "flushed_p95": pct(flushed, 95)}
 
 
 def table(rows: list[dict]) -> str:
     head = ("| robots | replay speed | updates/s | frames | rAF interval p50 / p95 ms | budget (60 fps) | "
-            "draw p50 / p95 ms | update applied p50 / p95 ms |")
-    lines = [head, "|" + "---|" * 8]
+            "draw p50 / p95 ms | draw + raster p50 / p95 ms | update applied p50 / p95 ms |")
+    lines = [head, "|" + "---|" * 9]
     for r in rows:
         ok = "within" if r["frame_p95"] <= BUDGET_MS * 1.05 else "OVER"
         lines.append(f"| {r['robots']:,} | {r['speed']:g}x | {r['updates_per_s']:.1f} | {r['frames']} | "
                      f"{r['frame_p50']:.1f} / {r['frame_p95']:.1f} | {BUDGET_MS:.1f} ({ok}) | "
-                     f"{r['draw_p50']:.2f} / {r['draw_p95']:.2f} | {r['msg_p50']:.2f} / {r['msg_p95']:.2f} |")
+                     f"{r['draw_p50']:.2f} / {r['draw_p95']:.2f} | {r['flushed_p50']:.2f} / {r['flushed_p95']:.2f} | "
+                     f"{r['msg_p50']:.2f} / {r['msg_p95']:.2f} |")
     return "\n".join(lines)
 
 
@@ -192,8 +211,10 @@ def main(argv: list[str] | None = None) -> int:
             f"no GPU (--disable-gpu: software canvas), {os.cpu_count()} cores shared with other work (load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end: the frame times move with it); {seconds:g} s measured per row after "
             f"1 s of warm-up. Synthetic run: open {SIDE}x{SIDE} map, 4x4 zones, every robot moving every "
             f"100 ms round (each update carries every robot). rAF interval: time between the page's "
-            f"requestAnimationFrame callbacks (what the viewer sees); draw: one full canvas redraw; update "
-            f"applied: one WebSocket message parsed and applied.\n\n{table(rows)}\n")
+            f"requestAnimationFrame callbacks (what the viewer sees); draw: the script of one full canvas "
+            f"redraw; draw + raster: the same with its pixels waited for (getImageData, paused, 50 times); "
+            f"update applied: one WebSocket message parsed and applied. What a frame costs beyond these is "
+            f"the browser's own compositing, here in software (no GPU) on contended cores.\n\n{table(rows)}\n")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "viz.md").write_text(text)
