@@ -201,3 +201,27 @@ def test_record_is_for_one_run(tmp_path, capsys):
     assert dirac_main(["sim", "--sweep", "2", "--record", str(tmp_path / "r.log")]) == 2
     assert "not a --sweep" in capsys.readouterr().err
     assert not (tmp_path / "r.log").exists()
+
+
+def test_a_late_state_does_not_move_a_robot_back(run):
+    _, scene, _, _, _ = run
+    model = FleetModel(scene.layout)
+
+    def state(tick, cell):
+        s = m.agent_state_t()
+        s.robot_id, s.zone, s.tick, s.cell, s.intent, s.goal, s.job_id = 2, 4, tick, cell, cell, -1, -1
+        return Event(float(tick), "DIRAC_Z4_DB_UPDATE", s.encode())
+
+    def ack(tick, cell):
+        a = m.tick_ack_t()
+        a.robot_id, a.zone, a.tick, a.cell, a.digest = 2, 4, tick, cell, bytes(32)
+        return Event(float(tick) + 0.5, "DIRAC_Z4_TICK_ACK", a.encode())
+
+    cell = lambda: model.picture()["robots"][0][1]  # noqa: E731
+    model.apply(state(5, 465))
+    model.apply(ack(5, 466))  # stepped during round 5
+    model.apply(state(5, 465))  # round 5's state again (another zone's copy, a re-send)
+    assert cell() == 466
+    model.apply(state(6, 466))
+    model.apply(ack(6, 496))
+    assert cell() == 496 and model.picture()["tick"] == 6

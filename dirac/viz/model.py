@@ -54,6 +54,9 @@ class FleetModel:
     declared: dict[int, frozenset[int]] = field(default_factory=dict)  # zone -> declared dead in its latest snapshot
     zone_ticks: dict[int, list[tuple[float, int]]] = field(default_factory=dict)  # zone -> [(t_ms, tick)] recent
     shown: dict[tuple[str, int], Row] = field(default_factory=dict)  # the rows last pictured (shared, never mutated)
+    # robot -> the round its cell is from (k: at the start of round k, k + 0.5:
+    # after its step): a late or re-sent state does not move a robot back
+    placed: dict[int, float] = field(default_factory=dict)
     max_tick: int = -1
     t_ms: float = 0.0
     messages: int = 0
@@ -91,14 +94,15 @@ class FleetModel:
             row = self.robots[rid] = [rid, -1, -1, 0, -1, -1, -1]
         return row
 
-    def _at(self, row: Row, cell: int) -> None:
-        if 0 <= cell < self.layout.height * self.layout.width:
+    def _at(self, row: Row, cell: int, when: float) -> None:
+        if 0 <= cell < self.layout.height * self.layout.width and when >= self.placed.get(row[0], -1.0):
+            self.placed[row[0]] = when
             row[1] = cell
             row[4] = self.layout.owner(cell)
 
     def _state(self, s) -> None:
         row = self._robot(s.robot_id)
-        self._at(row, s.cell)
+        self._at(row, s.cell, float(s.tick))
         row[2] = s.intent
         if row[3] != DEAD:
             row[3] = s.status if 0 <= s.status < DEAD else 0
@@ -107,7 +111,7 @@ class FleetModel:
             self._job_assigned(s.job_id, s.robot_id, None)
 
     def _tick_ack(self, a) -> None:
-        self._at(self._robot(a.robot_id), a.cell)
+        self._at(self._robot(a.robot_id), a.cell, a.tick + 0.5)
         self._tick(a.tick)
 
     def _hal_feedback(self, data: bytes) -> None:
@@ -117,7 +121,8 @@ class FleetModel:
             self.undecodable += 1
             return
         row = self._robot(fb.robot_id)
-        self._at(row, fb.cell)
+        # the world's word: where the robot is now, whatever the rounds said
+        self._at(row, fb.cell, max(fb.tick + 0.5, self.placed.get(fb.robot_id, -1.0)))
         if fb.status == m.hal_feedback_t.FAULT:
             row[3] = m.agent_state_t.FAULTY
 
