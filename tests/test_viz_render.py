@@ -74,3 +74,16 @@ def test_bad_requests_are_clear_errors(run, tmp_path, capsys):
     assert dirac_main(["render", str(junk), "--out", str(tmp_path / "x.png")]) == 2
     assert "not an LCM log" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_a_log_without_dirac_traffic_says_so(tmp_path, capsys):
+    from dirac.viz.log import LogWriter
+
+    other = tmp_path / "other.log"
+    w = LogWriter(other)
+    for k in range(5):
+        w.write(10.0 * k, "ROBOT_POSE", b"\x01\x02")
+    w.close()
+    assert dirac_main(["render", str(other), "--out", str(tmp_path / "o.png")]) == 2
+    err = capsys.readouterr().err
+    assert "no DiRAC messages (5 events on other channels: ROBOT_POSE)" in err

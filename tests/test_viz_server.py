@@ -128,3 +128,18 @@ def test_live_view_of_a_real_bus():
     finally:
         hub.terminate()
         hub.wait(timeout=10)
+
+
+def test_a_log_without_dirac_traffic_is_an_error(tmp_path):
+    from dirac.viz.log import LogWriter
+
+    other = tmp_path / "other.log"
+    w = LogWriter(other)
+    w.write(0.0, "ROBOT_POSE", b"\x01")
+    w.close()
+    with VizServer("--replay", str(other)) as s, connect(ws_url(s)) as ws:
+        meta = json.loads(ws.recv(timeout=10))
+        assert meta["frames"] == 0 and "no DiRAC messages" in meta["error"]
+        err = json.loads(ws.recv(timeout=10))
+        assert err["type"] == "error" and "ROBOT_POSE" in err["message"]
+        assert "no DiRAC messages" in s.stderr()

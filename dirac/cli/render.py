@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..viz.log import read_log
+    from ..viz.log import no_dirac, read_log
     from ..viz.model import frames
     from ..viz.render import render
     from ..viz.scene import scene_of
@@ -31,6 +31,9 @@ def run(args: argparse.Namespace) -> int:
     log = read_log(args.log)  # LogError is a ValueError: "dirac render: error: ..."
     if log.problem:
         print(f"dirac render: warning: {log.problem}", file=sys.stderr)
+    empty = no_dirac(log)
+    if empty:
+        raise ValueError(empty)
     scene = scene_of(log.scenario, args.map, args.zones, args.overlap)
     fr = frames(log.events, scene.layout, args.step_ms)
     title = args.title or (log.scenario or {}).get("source", "DiRAC run")

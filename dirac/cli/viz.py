@@ -32,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..viz.log import LogError, read_log
+    from ..viz.log import LogError, no_dirac, read_log
     from ..viz.model import FleetModel, frames
     from ..viz.scene import scene_of
     from ..viz.server import Live, Replay, Viewer, listen_lcm, serve_forever
@@ -50,9 +50,10 @@ def run(args: argparse.Namespace) -> int:
                 say(f"dirac viz: warning: {log.problem}")
             scene = scene_of(log.scenario, args.map, args.zones, args.overlap)
             source = Replay(frames(log.events, scene.layout, args.step_ms), args.replay, problem=log.problem)
-            if not source.frames:
-                source.error = f"{args.replay}: no events to show"
-                say(f"dirac viz: error: {source.error}")
+            empty = no_dirac(log)
+            if empty:
+                source.frames, source.error = [], empty
+                say(f"dirac viz: error: {empty}")
             else:
                 say(f"dirac viz: {args.replay}: {len(log.events)} events, {len(source.frames)} frames, "
                     f"{source.frames[-1]['t'] / 1000:.1f} s of log, {len(source.frames[-1]['robots'])} robots")

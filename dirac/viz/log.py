@@ -71,6 +71,25 @@ def read_log(path: str | Path) -> LogRead:
     return LogRead(events, problem, scenario, path)
 
 
+def no_dirac(log: LogRead) -> str | None:
+    """Why there is nothing to draw in the log (None: it has DiRAC traffic)."""
+    from ..protocol.wire import parse_channel
+
+    channels: set[str] = set()
+    for ev in log.events:
+        if ev.channel.startswith("DIRAC_HAL_"):
+            return None
+        try:
+            parse_channel(ev.channel)
+            return None
+        except KeyError:
+            channels.add(ev.channel)
+    if not log.events:
+        return f"{log.path}: no events besides the scenario"
+    names = ", ".join(sorted(channels)[:5]) + (" ..." if len(channels) > 5 else "")
+    return f"{log.path}: no DiRAC messages ({len(log.events)} events on other channels: {names})"
+
+
 def _scenario(data: bytes) -> dict | None:
     try:
         d = json.loads(data.decode())
