@@ -20,8 +20,10 @@ const D = window.dirac = {
 const $ = (id) => document.getElementById(id);
 const canvas = $("map");
 // Two canvases: the map, drawn once (base), under the fleet, redrawn every frame
-// (map). CPU-backed: without a GPU an "accelerated" canvas is emulated, and slower.
-const ctx = canvas.getContext("2d", { willReadFrequently: true });
+// (map). CPU-backed: without a GPU an "accelerated" canvas is emulated, and slower;
+// desynchronized: its frames skip the page's compositing (a third of the main thread
+// with 1,000 robots in headless Chromium, bench/viz_bench.py).
+const ctx = canvas.getContext("2d", { willReadFrequently: true, desynchronized: true });
 const base = $("base");
 let cell = 8, staticLayer = null, ws = null, dirty = true, animUntil = 0; // redraw only while something changes
 
