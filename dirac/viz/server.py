@@ -32,6 +32,7 @@ TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=u
          ".css": "text/css; charset=utf-8", ".png": "image/png"}
 STEP_S = 0.1  # live: a picture every 100 ms
 MAX_WAIT_S = 1.0  # replay: a quiet gap in the log is played in at most this
+MAX_LAG_S = 0.25  # replay: a player this late (a slow machine) drops the lag rather than catch up
 SPEEDS = (0.25, 0.5, 1, 2, 4, 8, 16, 64)
 Say = Callable[[str], None]
 
@@ -119,20 +120,26 @@ class Viewer:
 
         reader = asyncio.create_task(read())
         frames, i, playing, speed = rep.frames, 0, True, 1.0
+        loop = asyncio.get_running_loop()
+        sent, due = loop.time(), None  # when frame i was sent, when frame i + 1 is due
         try:
             playing = len(frames) > 1
             await self._send_state(ws, frames[0], "full", playing, speed)
             while True:
                 timeout = None
                 if playing and i + 1 < len(frames):
-                    timeout = min(MAX_WAIT_S, (frames[i + 1]["t"] - frames[i]["t"]) / 1000.0 / speed)
+                    if due is None:  # frame i + 1 is due this long after frame i was sent
+                        due = sent + min(MAX_WAIT_S, (frames[i + 1]["t"] - frames[i]["t"]) / 1000.0 / speed)
+                    timeout = max(0.0, due - loop.time())
                 try:
                     cmd = await asyncio.wait_for(commands.get(), timeout)
                 except asyncio.TimeoutError:
                     i += 1
                     playing = playing and i + 1 < len(frames)
+                    sent, due = max(due, loop.time() - MAX_LAG_S), None  # late: catch up, but not in a burst
                     await self._send_state(ws, delta(frames[i - 1], frames[i]), "delta", playing, speed)
                     continue
+                sent, due = loop.time(), None  # a command: count from now
                 if cmd is None:
                     return
                 op = cmd.get("cmd")
