@@ -190,6 +190,10 @@ def test_recording_changes_nothing_in_the_run(tmp_path, capsys):
     assert dirac_main(base + ["--record", str(log)]) == 0
     recorded_run = json.loads(capsys.readouterr().out)
     assert recorded_run["digest"] == plain["digest"]
+    again = tmp_path / "again.log"
+    assert dirac_main(base + ["--record", str(again)]) == 0
+    capsys.readouterr()
+    assert again.read_bytes() == log.read_bytes()  # seeded: the same log, byte for byte
     r = read_log(log)
     assert r.problem is None and r.scenario["agents"] == 6 and r.scenario["source"] == "dirac sim"
     assert len(r.events) > 100 and all(a.t_ms <= b.t_ms for a, b in zip(r.events, r.events[1:]))
