@@ -88,8 +88,8 @@ def test_replay_protocol(server):
         assert seek["type"] == "full" and seek["i"] == frames_total - 1
         ws.send(json.dumps({"cmd": "play"}))  # at the end: starts over
         got = [json.loads(ws.recv(timeout=10)) for _ in range(3)]
-        assert got[0]["type"] == "state" and got[0]["playing"] is True
-        assert [g["i"] for g in got[1:]] == [1, 2]
+        assert [(g["type"], g["i"], g["playing"]) for g in got] == [("full", 0, True), ("delta", 1, True),
+                                                                    ("delta", 2, True)]
 
 
 def test_live_view_of_a_real_bus():

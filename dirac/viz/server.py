@@ -144,9 +144,11 @@ class Viewer:
                     return
                 op = cmd.get("cmd")
                 if op == "play":
-                    if i + 1 >= len(frames):
-                        i = 0
                     playing = True
+                    if i + 1 >= len(frames):  # from the end: start over, from a whole picture
+                        i = 0
+                        await self._send_state(ws, frames[0], "full", playing, speed)
+                        continue
                 elif op == "pause":
                     playing = False
                 elif op == "speed":
