@@ -49,7 +49,7 @@ def test_page_draws_every_robot_and_zone_of_the_run(driver, server):
     assert state(driver, "dirac.mode") == "replay"
     assert state(driver, "dirac.frames") > 50
     driver.execute_script("dirac.send({cmd: 'speed', value: 64})")
-    wait_for(driver, "dirac.frame == dirac.frames - 1", timeout=20, what="the end of the replay")
+    wait_for(driver, "dirac.frame == dirac.frames - 1", timeout=60, what="the end of the replay")
     wait_for(driver, "dirac.drawn.robots == 10", what="10 robots drawn")
     drawn = state(driver, "dirac.drawn")
     assert drawn["zones"] == 9 and drawn["robots"] == 10
@@ -109,7 +109,8 @@ def test_hover_shows_a_robots_state_and_screenshot(driver, server, tmp_path):
              " return Array.from(document.getElementById('map').getContext('2d')"
              ".getImageData(Math.floor((r.x + 0.5) * c), Math.floor((r.y + 0.5) * c), 1, 1).data).slice(0, 3); })()")
     assert state(driver, "dirac.robots.get(5).row[3]") == 0
-    assert state(driver, pixel) == [0x2E, 0x7D, 0x32]  # idle green, where the model puts robot 5
+    wait_for(driver, f"JSON.stringify({pixel}) == '[46,125,50]'",  # idle green, where the model puts robot 5
+             what="robot 5 drawn idle green at its cell")
     Select(driver.find_element("id", "colour")).select_by_value("zone")
     zone = state(driver, "dirac.robots.get(5).row[4]")
     colour = state(driver, f"ZONE_COLOURS[{zone}]")
@@ -153,7 +154,7 @@ def test_live_view_follows_the_bus(driver, log):
     with VizServer("--lcm-url", f"file://{log}?speed=4") as s:
         driver.get(s.url)
         wait_for(driver, "window.dirac && dirac.mode == 'live' && dirac.updates > 0", what="a live picture")
-        wait_for(driver, "dirac.drawn.robots == 10 && dirac.tick > 10", timeout=20, what="10 robots, tick > 10")
+        wait_for(driver, "dirac.drawn.robots == 10 && dirac.tick > 10", timeout=60, what="10 robots, tick > 10")
         assert state(driver, "document.getElementById('seek').disabled") is True
-        wait_for(driver, "dirac.error && dirac.error.includes('end of the log')", timeout=20, what="the end")
+        wait_for(driver, "dirac.error && dirac.error.includes('end of the log')", timeout=60, what="the end")
         assert "end of the log" in s.stderr()

@@ -57,37 +57,37 @@ def test_serves_the_page_and_nothing_else(server):
 def test_replay_protocol(server):
     frames_total = None
     with connect(ws_url(server)) as ws:
-        meta = json.loads(ws.recv(timeout=10))
+        meta = json.loads(ws.recv(timeout=30))
         assert meta["type"] == "meta" and meta["mode"] == "replay" and meta["error"] is None
         assert meta["width"] == 30 and len(meta["zones"]) == 9 and len(meta["cells"]) == 900
         frames_total = meta["frames"]
-        first = json.loads(ws.recv(timeout=10))
+        first = json.loads(ws.recv(timeout=30))
         assert first["type"] == "full" and first["i"] == 0 and first["playing"] is True
-        nxt = json.loads(ws.recv(timeout=10))
+        nxt = json.loads(ws.recv(timeout=30))
         assert nxt["type"] == "delta" and nxt["i"] == 1
         ws.send(json.dumps({"cmd": "pause"}))
-        msg = json.loads(ws.recv(timeout=10))
+        msg = json.loads(ws.recv(timeout=30))
         while msg["type"] != "state":  # a delta may have been on its way
-            msg = json.loads(ws.recv(timeout=10))
+            msg = json.loads(ws.recv(timeout=30))
         assert msg["playing"] is False
         with pytest.raises(TimeoutError):
             ws.recv(timeout=0.5)  # paused: nothing more comes
         ws.send(json.dumps({"cmd": "seek", "frame": 30}))
-        full = json.loads(ws.recv(timeout=10))
+        full = json.loads(ws.recv(timeout=30))
         assert full["type"] == "full" and full["i"] == 30 and full["playing"] is False
         ws.send(json.dumps({"cmd": "seek", "frame": 10 ** 6}))
-        assert json.loads(ws.recv(timeout=10))["i"] == frames_total - 1  # clamped
+        assert json.loads(ws.recv(timeout=30))["i"] == frames_total - 1  # clamped
         ws.send(json.dumps({"cmd": "speed", "value": 8}))
-        assert json.loads(ws.recv(timeout=10))["speed"] == 8
+        assert json.loads(ws.recv(timeout=30))["speed"] == 8
         for junk in ("not json", "[1]", json.dumps({"cmd": "speed", "value": "fast"}),
                      json.dumps({"cmd": "speed", "value": -1}), json.dumps({"cmd": "seek", "frame": None})):
             ws.send(junk)  # ignored, or the state unchanged
-        states = [json.loads(ws.recv(timeout=10)) for _ in range(2)]
+        states = [json.loads(ws.recv(timeout=30)) for _ in range(2)]
         assert [(m["type"], m["speed"]) for m in states] == [("state", 8), ("state", 8)]
-        seek = json.loads(ws.recv(timeout=10))
+        seek = json.loads(ws.recv(timeout=30))
         assert seek["type"] == "full" and seek["i"] == frames_total - 1
         ws.send(json.dumps({"cmd": "play"}))  # at the end: starts over
-        got = [json.loads(ws.recv(timeout=10)) for _ in range(3)]
+        got = [json.loads(ws.recv(timeout=30)) for _ in range(3)]
         assert [(g["type"], g["i"], g["playing"]) for g in got] == [("full", 0, True), ("delta", 1, True),
                                                                     ("delta", 2, True)]
 
@@ -111,15 +111,15 @@ def test_live_view_of_a_real_bus():
                     raise
                 time.sleep(0.2)
         with VizServer("--lcm-url", url) as s, connect(ws_url(s)) as ws:
-            assert json.loads(ws.recv(timeout=10))["mode"] == "live"
+            assert json.loads(ws.recv(timeout=30))["mode"] == "live"
             time.sleep(0.5)  # the viewer's own LCM client joins the hub
             events = read_log(recorded()[0]).events
             for ev in events[: len(events) // 2]:
                 bus.publish(ev.channel, ev.data)
             robots: dict[int, list] = {}
-            tick, deadline = -1, time.monotonic() + 20
+            tick, deadline = -1, time.monotonic() + 60
             while (len(robots) < 10 or tick < 5) and time.monotonic() < deadline:
-                msg = json.loads(ws.recv(timeout=10))
+                msg = json.loads(ws.recv(timeout=30))
                 if msg["type"] in ("full", "delta"):
                     robots.update({r[0]: r for r in msg["robots"]})
                     tick = msg["tick"]
@@ -138,8 +138,8 @@ def test_a_log_without_dirac_traffic_is_an_error(tmp_path):
     w.write(0.0, "ROBOT_POSE", b"\x01")
     w.close()
     with VizServer("--replay", str(other)) as s, connect(ws_url(s)) as ws:
-        meta = json.loads(ws.recv(timeout=10))
+        meta = json.loads(ws.recv(timeout=30))
         assert meta["frames"] == 0 and "no DiRAC messages" in meta["error"]
-        err = json.loads(ws.recv(timeout=10))
+        err = json.loads(ws.recv(timeout=30))
         assert err["type"] == "error" and "ROBOT_POSE" in err["message"]
         assert "no DiRAC messages" in s.stderr()

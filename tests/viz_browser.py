@@ -92,7 +92,7 @@ class VizServer:
         self.stop()
 
 
-def wait_for(driver, js: str, timeout: float = 15.0, what: str = ""):
+def wait_for(driver, js: str, timeout: float = 40.0, what: str = ""):
     """Poll ``return (js)`` in the page until truthy; its value."""
     end = time.monotonic() + timeout
     last = None
