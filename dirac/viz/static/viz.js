@@ -97,11 +97,11 @@ function drawStatic(m) {
   for (let i = 0; i < m.cells.length; i++) {
     if (m.cells.charCodeAt(i) === 49) c.fillRect((i % m.width) * cell, Math.floor(i / m.width) * cell, cell, cell);
   }
-  for (const z of m.zones) { // overlap bands: shaded, cores: dashed
-    const [id, r0, r1, c0, c1, br0, br1, bc0, bc1] = z;
-    c.fillStyle = "rgba(30,120,220,0.07)";
+  // each zone's band shaded: where bands overlap (the overlap bands) it is darker; cores dashed
+  c.fillStyle = "rgba(30,120,220,0.07)";
+  for (const z of m.zones) {
+    const [br0, br1, bc0, bc1] = z.slice(5);
     c.fillRect(bc0 * cell, br0 * cell, (bc1 - bc0 + 1) * cell, (br1 - br0 + 1) * cell);
-    c.fillStyle = "#ffffff00";
   }
   c.setLineDash([5, 4]); c.strokeStyle = "#1e6fd0"; c.lineWidth = 1.5;
   c.font = "bold 12px sans-serif";
