@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -151,29 +152,42 @@ def measure(driver, log: Path, speed: float, seconds: float) -> dict:
         time.sleep(0.3)
         flushed = driver.execute_script(FLUSHED)
     return {"speed": speed, "robots": got["robots"], "updates_per_s": got["updates"] * 1000 / got["ms"],
-            "frames": len(got["frames"]), "fps": len(got["frames"]) * 1000 / got["ms"],
-            "frame_p50": pct(got["frames"], 50), "frame_p95": pct(got["frames"], 95),
-            "draw_p50": pct(got["draws"], 50), "draw_p95": pct(got["draws"], 95),
-            "msg_p50": pct(got["msgs"], 50), "msg_p95": pct(got["msgs"], 95), "still_playing": got["playing"],
-            "flushed_p50": pct(flushed, 50), "flushed_p95": pct(flushed, 95)}
+            "frames": got["frames"], "draws": got["draws"], "msgs": got["msgs"], "flushed": flushed,
+            "still_playing": got["playing"], "load": os.getloadavg()[0]}
+
+
+def aggregate(reps: list[dict]) -> dict:
+    """One row from its repetitions: percentiles of the pooled samples, and
+    the rAF p95 of each repetition (the median and the worst of them)."""
+    pool = lambda k: [x for r in reps for x in r[k]]  # noqa: E731
+    p95s = sorted(pct(r["frames"], 95) for r in reps)
+    return {"speed": reps[0]["speed"], "robots": reps[0]["robots"], "reps": len(reps),
+            "updates_per_s": float(np.mean([r["updates_per_s"] for r in reps])),
+            "frames": len(pool("frames")), "frame_p50": pct(pool("frames"), 50),
+            "frame_p95": float(np.median(p95s)), "frame_p95_worst": p95s[-1],
+            "draw_p50": pct(pool("draws"), 50), "draw_p95": pct(pool("draws"), 95),
+            "flushed_p50": pct(pool("flushed"), 50), "flushed_p95": pct(pool("flushed"), 95),
+            "msg_p50": pct(pool("msgs"), 50), "msg_p95": pct(pool("msgs"), 95),
+            "loads": [round(r["load"], 1) for r in reps]}
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| robots | replay speed | updates/s | frames | rAF interval p50 / p95 ms | budget (60 fps) | "
-            "draw p50 / p95 ms | draw + raster p50 / p95 ms | update applied p50 / p95 ms |")
-    lines = [head, "|" + "---|" * 9]
+    head = ("| robots | replay speed | updates/s | frames | rAF interval p50 / p95 ms (worst run's p95) | "
+            "budget (60 fps) | draw p50 / p95 ms | draw + raster p50 / p95 ms | update applied p50 / p95 ms | "
+            "load average per run |")
+    lines = [head, "|" + "---|" * 10]
     for r in rows:
         ok = "within" if r["frame_p95"] <= BUDGET_MS * 1.05 else "OVER"
         lines.append(f"| {r['robots']:,} | {r['speed']:g}x | {r['updates_per_s']:.1f} | {r['frames']} | "
-                     f"{r['frame_p50']:.1f} / {r['frame_p95']:.1f} | {BUDGET_MS:.1f} ({ok}) | "
+                     f"{r['frame_p50']:.1f} / {r['frame_p95']:.1f} ({r['frame_p95_worst']:.1f}) | {BUDGET_MS:.1f} ({ok}) | "
                      f"{r['draw_p50']:.2f} / {r['draw_p95']:.2f} | {r['flushed_p50']:.2f} / {r['flushed_p95']:.2f} | "
-                     f"{r['msg_p50']:.2f} / {r['msg_p95']:.2f} |")
+                     f"{r['msg_p50']:.2f} / {r['msg_p95']:.2f} | {', '.join(map(str, r['loads']))} |")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="3 s per row instead of 8")
+    ap.add_argument("--quick", action="store_true", help="one run of 3 s per row instead of 3 runs of 6 s")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     from viz_browser import chromium, missing
@@ -182,12 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     if why:
         print(f"viz_bench: skipped: {why}", file=sys.stderr)
         return 0
-    import os
-
-    seconds = 3.0 if args.quick else 8.0
+    seconds, reps = (3.0, 1) if args.quick else (6.0, 3)
     load0 = os.getloadavg()[0]
     tmp = Path(tempfile.mkdtemp(prefix="dirac-viz-bench-"))
-    rows = []
     plan = ((30, 1.0), (1000, 1.0), (1000, 4.0))
     logs = {}
     for n in sorted({n for n, _ in plan}):
@@ -196,20 +207,23 @@ def main(argv: list[str] | None = None) -> int:
         synthetic_log(logs[n], n)
         print(f"viz_bench: synthetic log of {n} robots ({logs[n].stat().st_size / 1e6:.1f} MB) "
               f"in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+    runs: dict[tuple[int, float], list[dict]] = {row: [] for row in plan}
     with chromium() as driver:
-        for n, speed in plan:
-            r = measure(driver, logs[n], speed, seconds)
-            rows.append(r)
-            print(f"viz_bench: {n} robots at {speed:g}x: rAF p50 {r['frame_p50']:.1f} ms p95 "
-                  f"{r['frame_p95']:.1f} ms, draw p50 {r['draw_p50']:.2f} ms", file=sys.stderr, flush=True)
+        for k in range(reps):  # the rows interleaved, so a busy spell of the machine hits one run of each
+            for n, speed in plan:
+                r = measure(driver, logs[n], speed, seconds)
+                runs[(n, speed)].append(r)
+                print(f"viz_bench: run {k + 1}/{reps}: {n} robots at {speed:g}x: rAF p50 {pct(r['frames'], 50):.1f} ms "
+                      f"p95 {pct(r['frames'], 95):.1f} ms (load {r['load']:.1f})", file=sys.stderr, flush=True)
+    rows = [aggregate(runs[row]) for row in plan]
     import platform
 
     import selenium
 
     text = (f"# dirac viz: frame time of the live page\n\n"
             f"Headless Chromium (Debian chromium, selenium {selenium.__version__}), {platform.machine()}, "
-            f"no GPU (--disable-gpu: software canvas), {os.cpu_count()} cores shared with other work (load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end: the frame times move with it); {seconds:g} s measured per row after "
-            f"1 s of warm-up. Synthetic run: open {SIDE}x{SIDE} map, 4x4 zones, every robot moving every "
+            f"no GPU (--disable-gpu: software canvas), {os.cpu_count()} cores shared with other work (load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end: the frame times move with it); {reps} run(s) of {seconds:g} s per row, the rows interleaved, each after "
+            f"1 s of warm-up (p95: the median of the runs' p95s, the worst in brackets). Synthetic run: open {SIDE}x{SIDE} map, 4x4 zones, every robot moving every "
             f"100 ms round (each update carries every robot). rAF interval: time between the page's "
             f"requestAnimationFrame callbacks (what the viewer sees); draw: the script of one full canvas "
             f"redraw; draw + raster: the same with its pixels waited for (getImageData, paused, 50 times); "
