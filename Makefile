@@ -16,7 +16,7 @@ export PIP_ROOT_USER_ACTION := ignore
 # with ldconfig. Later needs go here (e.g. nft:nftables chromium:chromium).
 # The lcm wheel's lcm-gen and Python module link the system GLib.
 SYSTEM_DEPS := libglib-2.0.so.0:libglib2.0-0 javac:default-jdk-headless ip:iproute2 nft:nftables \
-               chromium:chromium chromedriver:chromium-driver
+               chromium:chromium chromedriver:chromium-driver ffmpeg:ffmpeg
 have = case "$(1)" in lib*.so*) PATH=$$PATH:/sbin:/usr/sbin ldconfig -p | grep -F "$(1) " >/dev/null;; \
          *) command -v "$(1)" >/dev/null;; esac
 

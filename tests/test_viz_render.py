@@ -4,6 +4,7 @@ asked for, MP4 only with ffmpeg, and clear errors on bad input."""
 from __future__ import annotations
 
 import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -58,6 +59,10 @@ def test_mp4_needs_ffmpeg(run, tmp_path):
     if shutil.which("ffmpeg"):
         out, n = render(fr[:5], scene, tmp_path / "run.mp4")
         assert out.stat().st_size > 0 and n == 5
+        probe = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0",
+                                "-show_entries", "stream=nb_read_frames", "-of", "csv=p=0", str(out)],
+                               capture_output=True, text=True, timeout=60)
+        assert probe.stdout.strip() == "5"  # the video holds every frame
     else:
         with pytest.raises(RenderError, match="ffmpeg"):
             render(fr[:5], scene, tmp_path / "run.mp4")
