@@ -39,11 +39,16 @@ def namespaces() -> set[str]:
 
 def run_launch(tmp_path, *extra: str) -> dict:
     need_netns()
-    before = namespaces()
     args = build_parser().parse_args(["launch", *BASE, "--isolate", "--run-dir", str(tmp_path / "run"), *extra])
     out = launch(args)
-    assert namespaces() == before  # its namespace is gone
+    assert not ours(namespaces())  # its namespaces are gone (another run's may come and go)
     return out
+
+
+def ours(names: set[str]) -> set[str]:
+    """The namespaces a launch from this process makes: dirac-PID, dirac-PID-hub, dirac-PID-N."""
+    tag = f"dirac-{os.getpid()}"
+    return {n for n in names if n == tag or n.startswith(tag + "-")}
 
 
 def sim_digest(*extra: str) -> str:
