@@ -245,6 +245,7 @@ def test_a_byte_identical_re_send_is_decoded_once_and_handled_again():
     n.handle("DIRAC_LEADER", data, 1.0)
     decoded = n.wire.decoded
     n.handle("DIRAC_LEADER", bytes(data), 2.0)  # a re-send: equal bytes, another object
+    n.handle("DIRAC_LEADER", memoryview(bytearray(data)), 2.5)  # as a buffer: the same payload
     assert n.wire.decoded == decoded and n.leaders[0] == (2, t9)
     n.handle("DIRAC_LEADER", assign(0, 2, t9 + 1, 4), 3.0)  # new bytes: decoded, handled
     assert n.wire.decoded == decoded + 1 and n.leaders[0] == (2, t9 + 1)

@@ -118,7 +118,7 @@ class Node(Handover):
         decoded again: handlers never change a message (the simulator hands
         one decoded object to every receiver), and a snapshot's digest is
         then checked once (snapshot.intact)."""
-        key = (channel, data)
+        key = (channel, data if type(data) is bytes else bytes(data))  # (a memoryview: hashable bytes)
         msg = self._decoded.get(key)
         if msg is None:
             msg = decode_counted(channel, data, self.wire)
