@@ -54,8 +54,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 # of 100 changed the digest: a timing dependence not yet found.)
 # Failure detection waits longer too: at 100 processes on 2 cores a heartbeat
 # can wait its turn for a second, and with the simulator's 800 ms the fleet
-# changed super-leader 18 times in 120 s (0/200 jobs done; with these 0
-# changes, 117/200).
+# changed super-leader 18 times in 120 s (0/200 jobs done; with these, and
+# re-sends backing off up to 4x, none, and 117/200).
 PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0,
                     "retransmit_ms": 60.0, "resend_backoff": 16,
                     "confidence_ms": 2000.0, "election_ms": 3000.0, "leader_timeout_ms": 3000.0}
