@@ -128,7 +128,7 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
             "p99_ms": float(np.percentile(lat, 99)) if len(lat) else None,
             "hop_ms": hop, "cpu_per_round_ms": cpu_round_ms, "floor_ms": floor,
             "jobs_done": s["jobs_done"], "jobs": s["jobs_published"], "collisions": s["collisions"],
-            "leader_changes": s["leader_changes"], "msg_per_robot_tick": s["messages_per_robot_per_tick"],
+            "leader_changes": s["leader_changes"], "super_leader_changes": s["super_leader_changes"], "msg_per_robot_tick": s["messages_per_robot_per_tick"],
             "stopped_by": s["stopped_by"], "digest": s["digest"]}
 
 
