@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from .superleader import SuperLeader
 
 MANDATES_PER_EPOCH = 1 << 10  # mandate ids: epoch x this + n
-TERM_SHIFT = 24  # (as superleader.TERM_SHIFT: a leader term is super_term << 24 | n)
+TERM_SHIFT = 24  # a zone leader's term is super_term << TERM_SHIFT | n (superleader.py re-exports it)
 
 
 class Epochs:

@@ -33,13 +33,12 @@ import dirac_msgs as m
 
 from ..world.zones import ZoneLayout
 from .config import ProtocolConfig
-from .epochs import Epochs
+from .epochs import TERM_SHIFT, Epochs
 from .heard import Heard
 from .io import Output, publish
 
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
-TERM_SHIFT = 24  # a zone leader's term is super_term << TERM_SHIFT | n
 STARTUP_WAIT_MS = 3000.0  # ... but no longer than this past its grace (a robot may be down)
 STALE_TICKS = 3  # a zone this far behind a neighbour (neighbours differ by one) ran on without its leader
 
