@@ -91,7 +91,11 @@ def hop_in_fresh_namespace() -> float:
         return one_way_hop_ms(ns.name)
 
 
-def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = STEP_MS) -> dict:
+ZONE_PORTS_URL = "udpm://239.255.76.67:7667?ttl=0&zone_ports=1"
+
+
+def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = STEP_MS,
+        lcm_url: str | None = None) -> dict:
     from dataclasses import replace
 
     from dirac.cli import build_parser
@@ -111,7 +115,8 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
         spec = spec_of(args)
         if step_ms != spec.step_ms:  # faster robots: idle rounds paced as fast, hand-overs as many ms ahead
             spec = replace(spec, step_ms=step_ms, protocol={**spec.protocol, **fast_protocol(step_ms)})
-        out = Launch(LaunchConfig(spec, isolate=True, time_limit_s=time_limit, run_dir=run_dir)).run()
+        out = Launch(LaunchConfig(spec, isolate=True, time_limit_s=time_limit, run_dir=run_dir,
+                                  lcm_url=lcm_url)).run()
     finally:
         os.environ.clear()
         os.environ.update(env_keep)
@@ -206,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rows", help="comma-separated robot counts")
     ap.add_argument("--time-limit", type=float, default=40.0, help="per row, at least 1.2 s per robot")
     ap.add_argument("--no-fast", action="store_true", help=f"without the {FAST_STEP_MS:g} ms step rows")
+    ap.add_argument("--zone-ports", action="store_true",
+                    help="each zone on its own multicast port (zone_ports=1); writes process-zone-ports.*")
     args = ap.parse_args(argv)
     if os.geteuid() != 0:
         print("process_bench: needs root (a private network namespace); skipped", file=sys.stderr)
@@ -218,12 +225,20 @@ def main(argv: list[str] | None = None) -> int:
     for n, step in plan:
         t0 = time.perf_counter()
         limit = max(args.time_limit, 1.2 * n)  # 100 processes take ~40 s of the 2 cores to start
-        rows.append(row(n, limit, cores, profile=(n == 30 and step == STEP_MS), step_ms=step))
+        rows.append(row(n, limit, cores, profile=(n == 30 and step == STEP_MS and not args.zone_ports), step_ms=step,
+                        lcm_url=ZONE_PORTS_URL if args.zone_ports else None))
         print(f"process_bench: {n} robots, {step:g} ms step, done in {time.perf_counter() - t0:.0f} s: {rows[-1]}",
               file=sys.stderr)
     lines = table(rows)
     print("\n".join(lines))
     load = open("/proc/loadavg").read().split()[:3]
+    if args.zone_ports:  # beside process.md, not over it
+        md = ["# Robot processes, each zone on its own multicast port (bench/process_bench.py --zone-ports)", "",
+              f"`--lcm-url '{ZONE_PORTS_URL}'`; {cores} cores; load average at the end {' '.join(load)}.", "",
+              *lines]
+        (OUT / "process-zone-ports.md").write_text("\n".join(md) + "\n")
+        (OUT / "process-zone-ports.json").write_text(json.dumps(rows, indent=1))
+        return 0
     md = ["# Robot processes in real time (bench/process_bench.py)", "",
           f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
           *lines, "", "## Profile: robot 0 at 30 robots (tottime)", "", "```", profile_text(), "```"]

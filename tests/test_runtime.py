@@ -61,3 +61,14 @@ def test_launch_url_rules():
         resolve_url("udpm://239.255.76.67:7667?ttl=0", False)
     with pytest.raises(ValueError):
         resolve_url("memq://", True)
+
+
+def test_a_launch_with_zone_ports_is_not_recorded_by_a_one_port_logger(tmp_path):
+    from dirac.cli import build_parser
+    from dirac.cli.launch import spec_of
+    from dirac.runtime.launcher import Launch, LaunchConfig
+
+    spec = spec_of(build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--zones", "2x2"]))
+    url = "udpm://239.255.76.67:7667?ttl=0&zone_ports=1"
+    with pytest.raises(ValueError, match="zone_ports"):
+        Launch(LaunchConfig(spec, isolate=True, lcm_url=url, record=str(tmp_path / "run.log"), run_dir=tmp_path))

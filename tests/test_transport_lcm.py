@@ -129,3 +129,57 @@ def test_udpm_between_processes_in_private_netns():
     finally:
         subprocess.run(["ip", "netns", "delete", ns], timeout=10)
     assert ns not in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+
+
+def test_zone_port_urls():
+    from dirac.transport.lcm import zone_port_urls
+    glob, zone = zone_port_urls("udpm://239.255.76.67:7667?ttl=0&zone_ports=1")
+    assert glob == "udpm://239.255.76.67:7667?ttl=0" and zone(4) == "udpm://239.255.76.67:7672?ttl=0"
+    assert zone_port_urls("udpm://239.255.76.67:7667?ttl=0") is None
+    assert zone_port_urls("udpm://239.255.76.67:7667?zone_ports=0") is None
+    with pytest.raises(TransportError, match="udpm"):
+        zone_port_urls("memq://?zone_ports=1")
+
+
+ZONED = textwrap.dedent("""
+    import sys, time
+    import dirac_msgs as m
+    from dirac.transport import open_transport
+    url = sys.argv[1]
+    t = m.tick_t(); data = t.encode()
+    a, b, pub = open_transport(url), open_transport(url), open_transport(url)
+    plain = open_transport(url.replace("&zone_ports=1", ""))
+    a.subscribe("DIRAC_Z3_TICK_ACK"); a.subscribe("DIRAC_LEADER")
+    b.subscribe("DIRAC_Z4_TICK_ACK")
+    plain.subscribe("DIRAC_Z3_TICK_ACK")
+    time.sleep(0.2)
+    for ch in ("DIRAC_Z3_TICK_ACK", "DIRAC_Z4_TICK_ACK", "DIRAC_LEADER"):
+        pub.publish(ch, data)
+    got = {}
+    for name, bus in (("a", a), ("b", b), ("plain", plain)):
+        rx = []
+        for _ in range(20):
+            rx += bus.receive(0.05)
+        got[name] = sorted({r.channel for r in rx})
+    print(got["a"], got["b"], got["plain"], sorted(b.lcs), sorted(pub.lcs), sep="|")
+""")
+
+
+def test_zone_ports_carry_each_zone_on_its_own_port():
+    """With zone_ports a robot opens the global port and its zones' only; a
+    plain listener on the global port does not hear a zone's channels."""
+    _need_netns()
+    ns = f"dirac-test-{uuid.uuid4().hex[:8]}"
+    subprocess.run(["ip", "netns", "add", ns], check=True, timeout=10)
+    try:
+        for cmd in (["link", "set", "lo", "up"], ["link", "set", "lo", "multicast", "on"],
+                    ["route", "add", "224.0.0.0/4", "dev", "lo"]):
+            subprocess.run(["ip", "-n", ns, *cmd], check=True, timeout=10)
+        out = subprocess.run(["ip", "netns", "exec", ns, sys.executable, "-c", ZONED,
+                              "udpm://239.255.76.67:7667?ttl=0&zone_ports=1"],
+                             capture_output=True, text=True, timeout=60).stdout.strip()
+    finally:
+        subprocess.run(["ip", "netns", "delete", ns], timeout=10)
+    a, b, plain, b_ports, pub_ports = out.split("|")
+    assert a == "['DIRAC_LEADER', 'DIRAC_Z3_TICK_ACK']" and b == "['DIRAC_Z4_TICK_ACK']" and plain == "[]"
+    assert b_ports == "[-1, 4]" and pub_ports == "[-1, 3, 4]"

@@ -97,6 +97,8 @@ class Launch:
         self.mesh_mode = any(e.kind == "partition" for e in cfg.faults.events)
         check_plan(cfg.faults, cfg.isolate)
         self.url, self.hub_port = resolve_url(cfg.lcm_url or (UDPM_TTL1 if self.mesh_mode else None), cfg.isolate)
+        if cfg.record and "zone_ports=1" in self.url:
+            raise ValueError("--record: lcm-logger hears one port, and zone_ports=1 puts each zone on its own")
         self.run_dir = Path(cfg.run_dir or tempfile.mkdtemp(prefix="dirac-launch-"))
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.n = cfg.spec.roster

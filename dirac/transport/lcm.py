@@ -2,6 +2,13 @@
 ``file://`` (``mode=r``: replay a log; ``mode=w``: write one), ``tcpq://``
 (clients of an LCM TCPService hub).
 
+``udpm://GROUP:PORT?...&zone_ports=1``: zone Z's channels (``DIRAC_Z<Z>_*``)
+go to port PORT+1+Z of the group, the fleet's global ones stay on PORT. A
+robot then receives only its zones' traffic instead of the whole fleet's
+(LCM's receive thread reads every datagram of its port, and a publish is
+copied to every socket on it). lcm-logger and lcm-spy listen on one port:
+a run with zone ports is not recorded whole by them.
+
 Subscriptions are exact channel names: LCM takes a regex, so the name is
 escaped and anchored (``DIRAC_Z1_TICK`` must not also receive
 ``DIRAC_Z1_TICK_ACK``). What arrives is checked only for what the bus
@@ -15,6 +22,7 @@ from __future__ import annotations
 import re
 import select
 import time
+from collections.abc import Callable
 from urllib.parse import parse_qs, urlsplit
 
 import lcm
@@ -45,6 +53,24 @@ def exact(channel: str) -> str:
     return "^" + re.escape(channel) + "$"
 
 
+ZONE_CHANNEL = re.compile(r"^DIRAC_Z(\d+)_")
+
+
+def zone_port_urls(url: str) -> tuple[str, Callable[[int], str]] | None:
+    """(the global URL, zone -> its URL) for a ``zone_ports=1`` udpm URL; None otherwise."""
+    parts = urlsplit(url)
+    query = parse_qs(parts.query)
+    if query.get("zone_ports", ["0"])[0] in ("0", ""):
+        return None
+    if parts.scheme != "udpm":
+        raise TransportError(f"zone_ports is for udpm:// only: {url!r}")
+    host, _, port = parts.netloc.partition(":")
+    base = int(port or 7667)
+    rest = "&".join(f"{k}={v[0]}" for k, v in sorted(query.items()) if k != "zone_ports")
+    at = lambda p: f"udpm://{host}:{p}" + (f"?{rest}" if rest else "")
+    return at(base), lambda z: at(base + 1 + z)
+
+
 class LcmTransport(Transport):
     scheme = ("udpm", "memq", "file", "tcpq")
 
@@ -56,18 +82,38 @@ class LcmTransport(Transport):
         self.replay = parts.scheme == "file" and parse_qs(parts.query).get("mode", ["r"])[0] == "r"
         self.eof = False
         self.check = check_fingerprint
-        try:
-            self.lc = lcm.LCM(url)
-        except Exception as e:  # lcm raises RuntimeError / IOError with no detail
-            raise TransportError(f"cannot open LCM {url!r}: {e}") from e
+        self.zoned = zone_port_urls(url)
+        self._poll = select.epoll()
+        self.lcs: dict[int, object] = {}  # zone (-1: global) -> its LCM instance
+        self.lc = self._instance(-1)
         self.subs: dict[str, object] = {}
         self.inbox: list[Received] = []
         self.closed = False
 
+    def _instance(self, zone: int):
+        """The LCM instance that carries ``zone``'s channels (-1: the global ones), opened when first needed."""
+        lc = self.lcs.get(zone)
+        if lc is None:
+            url = self.url if self.zoned is None else (self.zoned[0] if zone < 0 else self.zoned[1](zone))
+            try:
+                lc = lcm.LCM(url)
+            except Exception as e:  # lcm raises RuntimeError / IOError with no detail
+                raise TransportError(f"cannot open LCM {url!r}: {e}") from e
+            self.lcs[zone] = lc
+            if self.replay is False and self.url.partition("://")[0] != "file":
+                self._poll.register(lc.fileno(), select.EPOLLIN)
+        return lc
+
+    def _for(self, channel: str):
+        if self.zoned is None:
+            return self.lc
+        m = ZONE_CHANNEL.match(channel)
+        return self._instance(int(m.group(1)) if m else -1)
+
     # ----------------------------------------------------------- sending
     def publish(self, channel: str, data: bytes) -> None:
         try:
-            self.lc.publish(channel, data)
+            self._for(channel).publish(channel, data)
         except Exception:  # e.g. EPERM from an nftables output drop: a lost datagram
             self.stats.dropped["send_error"] += 1
             return
@@ -77,12 +123,13 @@ class LcmTransport(Transport):
     # ----------------------------------------------------------- subscriptions
     def subscribe(self, channel: str) -> None:
         if channel not in self.subs:
-            self.subs[channel] = self.lc.subscribe(exact(channel), self._on_message)
+            lc = self._for(channel)
+            self.subs[channel] = (lc, lc.subscribe(exact(channel), self._on_message))
 
     def unsubscribe(self, channel: str) -> None:
         sub = self.subs.pop(channel, None)
         if sub is not None:
-            self.lc.unsubscribe(sub)
+            sub[0].unsubscribe(sub[1])
 
     # ----------------------------------------------------------- receiving
     def _on_message(self, channel: str, data: bytes) -> None:
@@ -100,7 +147,7 @@ class LcmTransport(Transport):
             self.stats.dropped["handler"] += 1
 
     def fileno(self) -> int:
-        return self.lc.fileno()
+        return self.lc.fileno() if self.zoned is None else self._poll.fileno()
 
     def receive(self, timeout_s: float = 0.0) -> list[Received]:
         """Everything pending; waits up to ``timeout_s`` for the first."""
@@ -122,20 +169,25 @@ class LcmTransport(Transport):
 
     def _readable(self, timeout_s: float) -> bool:
         try:
-            r, _, _ = select.select([self.lc.fileno()], [], [], timeout_s)
+            r, _, _ = select.select([self.fileno()], [], [], timeout_s)
         except (OSError, ValueError):
             return False
         return bool(r)
 
     def _drain(self, limit: int = 4096) -> None:
         """Handle every datagram already there (bounded: a flood cannot starve the caller)."""
-        for _ in range(limit):
-            try:
-                self.lc.handle_timeout(0)
-            except Exception:
-                self.stats.dropped["receive_error"] += 1
-            if not self._readable(0.0):
-                return
+        for lc in list(self.lcs.values()):
+            for _ in range(limit):
+                try:
+                    r, _, _ = select.select([lc.fileno()], [], [], 0.0)
+                except (OSError, ValueError):
+                    break
+                if not r:
+                    break
+                try:
+                    lc.handle_timeout(0)
+                except Exception:
+                    self.stats.dropped["receive_error"] += 1
 
     def _handle_file(self, timeout_s: float) -> None:
         """A log replay: one event per handle; the end of the log raises OSError."""
@@ -152,4 +204,5 @@ class LcmTransport(Transport):
         self.closed = True
         for ch in list(self.subs):
             self.unsubscribe(ch)
-        self.lc = None  # the C instance is freed with the object
+        self._poll.close()
+        self.lc, self.lcs = None, {}  # the C instances are freed with the objects
