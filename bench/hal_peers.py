@@ -43,6 +43,7 @@ MAV_ECHO = textwrap.dedent("""
 
 
 def lcm_rtt(n: int) -> list[float]:
+    """Run only inside the bench's private namespace (hal_bench.rows_in_namespace): LCM_URL is multicast."""
     import dirac_msgs as m
     from dirac.transport import open_transport
 

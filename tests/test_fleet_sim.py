@@ -28,6 +28,7 @@ from dirac.jobs_stream import random_jobs
 from dirac.sim.faults import FaultSpecError, parse_faults
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
 from dirac.sim.network import LinkModel
+from dirac.sim.results import SimResult
 from dirac.world.maps import load_paper_map
 from dirac.world.zones import ZoneLayout
 

@@ -31,7 +31,6 @@ from .scenario import load_spec
 from .store import StateDir, dump
 
 
-
 def bus_url(transport: str, lcm_url: str | None) -> str:
     if transport == "dds":
         return dds_url()

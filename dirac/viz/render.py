@@ -93,7 +93,7 @@ def render_animation(frames: list[dict], scene: Scene, out: Path, title: str, fp
     else:
         writer = animation.PillowWriter(fps=fps)
     picks = np.unique(np.linspace(0, len(frames) - 1, min(MAX_FRAMES, len(frames))).round().astype(int)).tolist()
-    grid, w = scene.grid, scene.grid.width
+    grid = scene.grid
     fig, ax = map_axes(grid, scene.layout)
     _bands(ax, scene)
     ax.set_xlim(-0.5, grid.width - 0.5)
