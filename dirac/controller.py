@@ -1,8 +1,10 @@
 """The independent job controller (``dirac-jobs``), sans-I/O.
 
-It knows the map and its job list, and nothing of the fleet's state
-(DESIGN §1.4). It publishes each job (a cell plus a priority) on
-``DIRAC_JOBS`` once its release time has come, and retransmits it every
+It knows the map, its zones and its job list, and nothing of the fleet's
+state (DESIGN §1.4). It publishes each job (a cell plus a priority) on the
+channel of the zone holding the cell (``DIRAC_Z4_JOBS``: its leader, and
+the super-leader, hear it; not every leader of the fleet, which made a
+job cost O(zones) deliveries) once its release time has come, and retransmits it every
 ``retransmit_ms`` until a leader holds it, so no job is lost. From the
 leaders' replies it keeps, per job, the record that the §4 invariant is
 checked against: assigned at most once, completed exactly once, or open.
@@ -40,10 +42,10 @@ import dirac_msgs as m
 import numpy as np
 
 from .protocol.io import Publish, publish
-from .protocol.wire import WireStats, decode_counted
+from .protocol.wire import WireStats, decode_counted, zone_channel
 from .world.grid import Cell, Grid
+from .world.zones import ZoneLayout
 
-JOBS = "DIRAC_JOBS"
 JOB_ACK = "DIRAC_JOB_ACK"
 JOB_DONE = "DIRAC_JOB_DONE"
 ASSIGNMENTS = "DIRAC_ASSIGNMENTS"
@@ -177,12 +179,17 @@ class JobController:
     NODE = -1  # its node id on the network
 
     def __init__(self, grid: Grid, jobs: Sequence[JobSpec], retransmit_ms: float = 200.0,
-                 poll_ms: float = 500.0, step_ms: float = 100.0):
+                 poll_ms: float = 500.0, step_ms: float = 100.0, layout: ZoneLayout | None = None):
+        """``layout``: the fleet's zones (the same as the robots'; None: one zone, the whole map)."""
         if not (math.isfinite(retransmit_ms) and retransmit_ms > 0):
             raise ValueError(f"retransmit_ms must be a positive number, got {retransmit_ms}")
         if not poll_ms > 0:  # math.inf: never poll
             raise ValueError(f"poll_ms must be a positive number, got {poll_ms}")
         self.grid = grid
+        self.layout = layout if layout is not None else ZoneLayout(grid.height, grid.width, 1, 1, 1)
+        if (self.layout.height, self.layout.width) != (grid.height, grid.width):
+            raise ValueError(f"zones of a {self.layout.height}x{self.layout.width} map for a "
+                             f"{grid.height}x{grid.width} map")
         self.retransmit_ms = float(retransmit_ms)
         self.step_ms = float(step_ms)
         # a held job not yet done is published again this often: its leader
@@ -259,7 +266,11 @@ class JobController:
         msg.release_tick = release_tick(s.job.release_ms, self.step_ms)
         s.attempts += 1
         s.last_sent_ms = now
-        return publish(JOBS, msg)
+        return publish(self.channel(s.job.cell), msg)
+
+    def channel(self, cell: Cell) -> str:
+        """The jobs channel of the zone holding ``cell`` (off the map: zone 0's, whose leader refuses it)."""
+        return zone_channel(self.layout.owner(cell) if self.grid.on_map(cell) else 0, "JOBS")
 
     # -- messages ------------------------------------------------------------
 
@@ -272,7 +283,7 @@ class JobController:
         elif channel == JOB_DONE:
             handler = self._on_done
         else:
-            return []  # not ours (including our own DIRAC_JOBS, looped back)
+            return []  # not ours (including our own jobs, looped back)
         msg = decode_counted(channel, data, self.wire)
         if msg is not None:
             handler(msg, now)

@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 from dirac.controller import Assignment, Done, JobController, JobError, JobSpec
 from dirac.protocol.io import Publish
 from dirac.world.grid import Grid
+from dirac.world.zones import ZoneLayout
 
-ACK, DONE, ASSIGN, JOBS = "DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS", "DIRAC_JOBS"
+ACK, DONE, ASSIGN, JOBS = "DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS", "DIRAC_Z0_JOBS"  # one zone
 
 
 def grid_of(*rows: str) -> Grid:
@@ -44,7 +45,7 @@ def assignment(job_id: int, robot: int, cell: int, term: int = 1, tick: int = 4)
 
 
 def sent(out: list[Publish]) -> list[tuple[int, int, int, int]]:
-    """(job_id, cell, priority, attempt) of each DIRAC_JOBS publication."""
+    """(job_id, cell, priority, attempt) of each publication (all on zone 0's jobs channel)."""
     assert all(p.channel == JOBS for p in out)
     msgs = [m.job_t.decode(p.data) for p in out]
     return [(j.job_id, j.cell, j.priority, j.attempt) for j in msgs]
@@ -410,3 +411,21 @@ def test_held_says_what_the_controller_heard_of_the_job():
 def test_poll_ms_must_be_positive():
     with pytest.raises(ValueError, match="poll_ms"):
         JobController(GRID, [JobSpec(0, 6)], poll_ms=0)
+
+
+# -- zones: a job goes to the zone holding its cell ----------------------------
+
+
+def test_each_job_on_the_channel_of_the_zone_holding_its_cell() -> None:
+    layout = ZoneLayout(GRID.height, GRID.width, 1, 2, 1)
+    cells = [c for c in range(GRID.height * GRID.width) if GRID.is_free(c)]
+    west = next(c for c in cells if layout.owner(c) == 0)
+    east = next(c for c in cells if layout.owner(c) == 1)
+    c = JobController(GRID, [JobSpec(0, west), JobSpec(1, east)], poll_ms=math.inf, layout=layout)
+    out = c.on_timer(0.0)
+    assert [(p.channel, m.job_t.decode(p.data).job_id) for p in out] == [("DIRAC_Z0_JOBS", 0), ("DIRAC_Z1_JOBS", 1)]
+
+
+def test_zones_of_another_map_are_refused() -> None:
+    with pytest.raises(ValueError, match="zones of a 9x9 map"):
+        JobController(GRID, [], layout=ZoneLayout(9, 9, 3, 3, 1))

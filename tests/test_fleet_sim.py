@@ -163,14 +163,15 @@ def test_timing_changes_no_decision(n: int, jobs: int, seed: int, spread: str) -
 # ------------------------------------------------------------ traffic
 def test_messages_per_robot_per_tick_do_not_grow_with_the_fleet() -> None:
     """Each robot talks to its zones only: three times the fleet on the same
-    map is not three times (nor twice) each robot's traffic per tick."""
+    map is not more traffic per robot and tick (it is less: the zones'
+    own messages, ticks, snapshots, summaries, are shared by more robots)."""
     per = {}
     for n in (8, 24):
         s = check(run(scenario(n, n, seed=5)), n)
         per[n] = s["messages_per_robot_per_tick"]
         assert s["ticks"] > 10
     lo, hi = min(per.values()), max(per.values())
-    assert hi < 2 * lo, per
+    assert per[24] < per[8], per
     assert hi < 30, per  # a fixed ceiling: a robot sends and hears a few dozen messages per tick at most
     assert lo > 1, per  # they are counted at all
 

@@ -280,7 +280,8 @@ def test_a_later_floor_during_recovery_is_where_recovery_ends():
 def test_the_snapshot_is_re_sent_soon_to_who_lacks_it_not_while_every_member_moves():
     """A member that has not acked the snapshot may have lost it: re-sent
     after retransmit_ms. Once every member acked it, only tick acks are
-    missing, and those come after a move: no re-send before a round passed."""
+    missing, and those come after a move (a step, and a neighbour zone's
+    round at most): no re-send before two steps passed."""
     ldr = started_leader()
     t0 = ldr.opened_at
     for s in (state(1, 9, 0), state(2, 10, 0)):
@@ -294,11 +295,11 @@ def test_the_snapshot_is_re_sent_soon_to_who_lacks_it_not_while_every_member_mov
     sa.robot_id = 2
     ldr.handle("STATE_ACK", sa, decided + CFG.retransmit_ms + 1)
     t = decided + 2 * CFG.retransmit_ms
-    while t < decided + CFG.round_ms:
+    while t < decided + 2 * CFG.round_ms:
         assert msgs(ldr.on_timer(t), "SNAPSHOT") == []  # both move: nothing to re-send
         t += 5.0
-    assert ldr.next_deadline() <= decided + CFG.round_ms
-    assert len(msgs(ldr.on_timer(decided + CFG.round_ms), "SNAPSHOT")) == 1  # a tick ack may be lost
+    assert ldr.next_deadline() <= decided + 2 * CFG.round_ms
+    assert len(msgs(ldr.on_timer(decided + 2 * CFG.round_ms), "SNAPSHOT")) == 1  # a tick ack may be lost
 
 
 def test_re_sends_in_a_row_back_off_up_to_the_configured_factor():

@@ -51,7 +51,7 @@ def test_takes_the_lead_when_named_and_leaves_it_for_a_newer_term():
     out = n.handle("DIRAC_LEADER", a.encode(), 1.0)
     assert 0 in n.leading
     subs = {o.channel for o in out if isinstance(o, Subscribe)}
-    assert {"DIRAC_Z0_DB_UPDATE", "DIRAC_Z0_TICK_ACK", "DIRAC_JOBS", "DIRAC_LEASE", "DIRAC_Z1_ROUND_DONE"} <= subs
+    assert {"DIRAC_Z0_DB_UPDATE", "DIRAC_Z0_TICK_ACK", "DIRAC_Z0_JOBS", "DIRAC_Z0_LEASE", "DIRAC_Z1_ROUND_DONE"} <= subs
     stale = m.leader_assignment_t()
     stale.super_term, stale.zone, stale.leader_id, stale.leader_term = 1, 0, 2, 9
     n.handle("DIRAC_LEADER", stale.encode(), 2.0)
@@ -98,7 +98,7 @@ def test_named_again_it_leads_on_from_its_own_last_snapshot():
     now = 1.0
     while ldr.tick < 3 and now < 5000.0:  # an empty zone: rounds decide at once
         lease.stamp = int(now)
-        n.handle("DIRAC_LEASE", lease.encode(), now)
+        n.handle("DIRAC_Z1_LEASE", lease.encode(), now)
         n.on_timer(now)
         now += 10.0
     last = ldr.snapshot
@@ -250,3 +250,19 @@ def test_a_byte_identical_re_send_is_decoded_once_and_handled_again():
     n.handle("DIRAC_LEADER", assign(0, 2, t9 + 1, 4), 3.0)  # new bytes: decoded, handled
     assert n.wire.decoded == decoded + 1 and n.leaders[0] == (2, t9 + 1)
     assert n.handle("DIRAC_LEADER", data[:-2], 4.0) == [] and n.wire.decoded == decoded + 1  # bad: dropped
+
+
+def test_the_super_leader_hears_the_jobs_of_the_zones_without_a_leader_only():
+    """A job goes out on its zone's channel: the zone's leader takes it, and
+    the super-leader listens in only where no leader would (it then names
+    one, an outsider if need be)."""
+    n = node(robot=1)
+    n.start(0.0)
+    n.voter.elected, n.voter.super_id, n.voter.term, n.voter.followed = 1, 1, 1, 1
+    out = n.on_timer(1.0)  # becomes the super-leader of term 1: no zone has a leader yet
+    assert {"DIRAC_Z0_JOBS", "DIRAC_Z1_JOBS"} <= {o.channel for o in out if isinstance(o, Subscribe)}
+    s = m.zone_summary_t()
+    s.zone, s.leader_id, s.term = 1, 2, (1 << 24) | 4  # zone 1's leader, learnt from its summary
+    out = n.handle("DIRAC_ZONE_SUMMARY", s.encode(), 2.0)
+    assert {o.channel for o in out if isinstance(o, Unsubscribe)} == {"DIRAC_Z1_JOBS"}
+    assert "DIRAC_Z0_JOBS" in n.subs and "DIRAC_Z1_JOBS" not in n.subs

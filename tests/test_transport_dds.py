@@ -85,7 +85,8 @@ def test_idl_struct_matches_lcm_field_for_field(name):
 
 def test_topic_names_and_bijection():
     assert dds_types.route("DIRAC_Z4_DB_UPDATE").topic == "rt/dirac/zone_4/db_update"
-    assert dds_types.route("DIRAC_JOBS").topic == "rt/dirac/jobs"
+    assert dds_types.route("DIRAC_LEADER").topic == "rt/dirac/leader"
+    assert dds_types.route("DIRAC_Z4_JOBS").topic == "rt/dirac/zone_4/jobs"
     assert dds_types.route("DIRAC_SUPER_VOTE_REQUEST").topic == "rt/dirac/super_vote_request"
     assert dds_types.route("DIRAC_HAL_FB_12").topic == "rt/dirac/raw/DIRAC_HAL_FB_12"
     assert dds_types.route("DIRAC_Z04_DB_UPDATE").type is None  # not canonical: raw, so it maps back
@@ -102,7 +103,7 @@ def test_topic_names_and_bijection():
 
 
 @pytest.mark.parametrize("topic", ["rt/dirac/zone_4/DB_UPDATE", "rt/dirac/zone_04/db_update", "rt/dirac/zone_x/db_update",
-                                   "rt/dirac/zone_4/jobs", "rt/dirac/JOBS", "rt/dirac/raw/DIRAC_JOBS",
+                                   "rt/dirac/zone_4/job", "rt/dirac/LEADER", "rt/dirac/raw/DIRAC_LEADER",
                                    "rt/dirac/raw/a b", "rt/dirac/raw/", "rt/other/jobs", "dirac/jobs"])
 def test_foreign_topics_have_no_channel(topic):
     with pytest.raises(dds_types.MappingError):
@@ -208,7 +209,7 @@ def test_own_messages_come_back_as_over_lcm(pair):
 
 def test_fileno_is_readable_when_something_is_waiting(pair):
     a, b = pair
-    ch = "DIRAC_JOBS"
+    ch = "DIRAC_Z4_JOBS"
     b.subscribe(ch)
     wait_matched(a, [ch])
     assert select.select([b.fileno()], [], [], 0.05)[0] == []
@@ -265,7 +266,7 @@ def test_closed_transport():
     tr.close()
     tr.close()
     with pytest.raises(TransportError):
-        tr.publish("DIRAC_JOBS", synthetic("job_t").encode())
+        tr.publish("DIRAC_Z4_JOBS", synthetic("job_t").encode())
 
 
 # -- two processes

@@ -38,7 +38,10 @@ def test_frames_advance_in_time_and_tick(run):
     assert [f["i"] for f in fr] == list(range(len(fr)))
     assert all(a["t"] < b["t"] for a, b in zip(fr, fr[1:]))
     assert all(a["tick"] <= b["tick"] for a, b in zip(fr, fr[1:]))
-    assert fr[-1]["tick"] == summary["ticks"]
+    # the picture's tick is the latest round opened; the summary counts the
+    # ticks moved: a zone may open the next round (one ahead of a neighbour,
+    # no more) before the run stops
+    assert summary["ticks"] <= fr[-1]["tick"] <= summary["ticks"] + 1
 
 
 def test_final_picture_matches_the_simulator(run):

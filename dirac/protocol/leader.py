@@ -99,7 +99,7 @@ class ZoneLeader(Recovery, Membership):
     # ----------------------------------------------------------- channels
     def channels(self) -> list[str]:
         own = [zone_channel(self.zone, t) for t in
-               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE")]
+               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE", "JOBS", "LEASE")]
         return own + [zone_channel(n, "ROUND_DONE") for n in self.layout.neighbours(self.zone)]
 
     def _ch(self, topic: str) -> str:
@@ -199,6 +199,10 @@ class ZoneLeader(Recovery, Membership):
                   if r not in z.declared and not any(self.layout.in_band(self.zone, c) for c in cells)]:
             del z.cells[r]  # left the zone
         self.phase = WAIT
+        # a roll call only once the wait is long (a dead neighbour, no lease):
+        # a wait of a round or two is the one clock at work (neighbours a round
+        # behind), and a roll call then has every member ack again for nothing
+        self.next_roll_call = now + self.cfg.confidence_ms / 4
         out = [publish(self._ch("ROUND_DONE"), self._round_done())] + self.jobs.committed(z)
         if self.tick > 0 and self.tick % self.cfg.balance_ticks == 0:  # an epoch: balanced on
             self.epoch_counts = epoch_counts(self)
@@ -355,14 +359,17 @@ class ZoneLeader(Recovery, Membership):
         """EXECUTE: soon while a member may lack the snapshot (it has not
         acked it); once every member has it, only the tick acks are missing,
         and they come after a move: the snapshot (which a member that moved
-        answers with its ack again) goes out a round after, if they are still
-        missing, not while the robots move (a third of a fleet's deliveries)."""
+        answers with its ack again) goes out two steps after, if they are
+        still missing: not while the robots move, nor as their acks come in
+        (one step after, it crossed every ack of a fault-free round: a fifth
+        of a fleet's deliveries and a quarter of its publications)."""
         lacking = any(r not in self.state_acks and r not in self.acks for r in snap_mod.listed(self.snapshot))
         if lacking:
             self.resend_at = now + self._gap(self.cfg.retransmit_ms)
             return [self._snapshot_out]
-        if now < self.decided_at + self.cfg.round_ms:
-            self.resend_at = self.decided_at + self.cfg.round_ms
+        quiet_until = self.decided_at + 2 * self.cfg.round_ms
+        if now < quiet_until:
+            self.resend_at = quiet_until
             return []
         self.resend_at = now + self._gap(4 * self.cfg.retransmit_ms)
         return [self._snapshot_out]

@@ -38,8 +38,7 @@ DECODED_KEPT = 32  # payloads remembered for byte-identical re-sends (Node.handl
 TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs",
           "unconfident_epochs")
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
-LEADER_GLOBAL = ("DIRAC_JOBS", "DIRAC_LEASE")
-SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_JOBS")
+SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION")  # and the JOBS of every zone without a leader
 MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")
 
 
@@ -93,16 +92,17 @@ class Node(Handover):
         want.update(zone_channel(z, "GLOBAL_TICK") for z in self.handover)
         for ldr in self.leading.values():
             want.update(ldr.channels())
-            want.update(LEADER_GLOBAL)
         if self.voter.candidate_term is not None or self.super is not None:
             want.add("DIRAC_SUPER_VOTE")
         if self.super is not None:
             want.update(SUPER_SUBS)
+            want.update(zone_channel(z, "JOBS") for z in self.super.vacant_zones)
         return want
 
     def _roles_key(self) -> tuple:
         return (self.agent.memberships(), tuple(self.leading), self.super is not None,
-                self.voter.candidate_term is not None, tuple(self.handover))
+                self.voter.candidate_term is not None, tuple(self.handover),
+                self.super.vacant_zones if self.super is not None else ())
 
     def _resubscribe(self) -> list[Output]:
         self._key = self._roles_key()
@@ -143,6 +143,16 @@ class Node(Handover):
             return a.on_tick(msg, now) + self._hand_over(msg, now)
         if topic == "SNAPSHOT":
             return a.on_snapshot(msg, now)
+        if topic == "JOBS":
+            if self.super is not None:
+                self.super.on_job(msg, now)
+            ldr = self.leading.get(zone)
+            return ldr.on_job(msg, now) if ldr is not None else []
+        if topic == "LEASE":
+            if msg.super_term < self.super_term_seen or msg.zone != zone:
+                return []
+            ldr = self.leading.get(zone)
+            return ldr.on_lease(msg, now) if ldr is not None else []
         out: list[Output] = []
         if topic == "RESYNC" and msg.robot_id == self.robot and msg.leader_id != self.robot:
             out += a.on_resync(msg, now)
@@ -174,15 +184,6 @@ class Node(Handover):
             out = self.voter.on_vote(msg, now)
             self._maybe_become_super(now)
             return out
-        if topic == "DIRAC_JOBS":
-            if self.super is not None:
-                self.super.on_job(msg, now)
-            return [o for ldr in list(self.leading.values()) for o in ldr.on_job(msg, now)]
-        if topic == "DIRAC_LEASE":
-            if msg.super_term < self.super_term_seen:
-                return []
-            ldr = self.leading.get(msg.zone)
-            return ldr.on_lease(msg, now) if ldr is not None else []
         if self.super is not None:
             if topic == "DIRAC_ZONE_SUMMARY":
                 if msg.term >> TERM_SHIFT > self.super.term:
@@ -359,7 +360,8 @@ class Node(Handover):
                 or (self.voter.candidate_term is not None) != k[3]
                 or len(self.leading) != len(k[1]) or len(self.handover) != len(k[4])
                 or bool(self.leading) and tuple(self.leading) != k[1]
-                or bool(self.handover) and tuple(self.handover) != k[4])
+                or bool(self.handover) and tuple(self.handover) != k[4]
+                or self.super is not None and self.super.vacant_zones != k[5])
 
     # ----------------------------------------------------------- status
     def timing(self) -> dict[str, int]:

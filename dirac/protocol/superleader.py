@@ -36,6 +36,7 @@ from .config import ProtocolConfig
 from .epochs import TERM_SHIFT, Epochs
 from .heard import Heard
 from .io import Output, publish
+from .wire import zone_channel
 
 VACANT = -1
 FIRST_TERM = 1  # the fleet's first super-leader: no zone was led before it
@@ -57,6 +58,8 @@ class SuperLeader(Epochs):
         self.reporters: dict[int, float] = {}
         self.heard = Heard()  # the robots heard lately, for confident()
         self.leaders: dict[int, tuple[int, int]] = {}  # zone -> (leader, leader term)
+        # the zones without a leader (on_job hears their jobs: node.py subscribes to them)
+        self.vacant_zones: tuple[int, ...] = tuple(range(len(layout)))
         self.leased: dict[int, float] = {}  # zone -> last lease sent to its leader
         self.better: dict[int, int] = {}  # zone -> summaries in a row a candidate led
         self.wanted: dict[int, float] = {}  # leaderless zone -> last time a job for it came
@@ -106,6 +109,7 @@ class SuperLeader(Epochs):
         cur = self.leaders.get(s.zone)
         if cur is None or s.term > cur[1]:  # learnt after a failover
             self.leaders[s.zone] = cur = (s.leader_id, s.term)
+            self._vacancies()
         if cur != (s.leader_id, s.term):
             return []
         self.summaries[s.zone] = (s, now)
@@ -157,7 +161,10 @@ class SuperLeader(Epochs):
         lease = m.lease_t()
         lease.super_term, lease.super_leader_id, lease.zone = self.term, self.me, s.zone
         lease.leader_id, lease.leader_term, lease.stamp, lease.until_tick = s.leader_id, s.term, s.stamp, until
-        return publish("DIRAC_LEASE", lease)
+        return publish(zone_channel(s.zone, "LEASE"), lease)
+
+    def _vacancies(self) -> None:
+        self.vacant_zones = tuple(z for z in range(len(self.layout)) if self.leaders.get(z, (VACANT, 0))[0] == VACANT)
 
     def on_job(self, job: m.job_t, now: float) -> None:
         """A job for a zone with no leader: that zone needs one (an
@@ -298,6 +305,7 @@ class SuperLeader(Epochs):
         if cur not in (VACANT, leader):
             self.previous[zone] = cur
         self.leaders[zone] = (leader, term)
+        self._vacancies()
         self.named[zone] = now
         self.summaries.pop(zone, None)
         self.reports.pop(zone, None)

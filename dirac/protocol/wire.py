@@ -30,17 +30,17 @@ ZONE_TOPICS: dict[str, type] = {
     "RESYNC": m.resync_response_t,
     "HEARTBEAT": m.heartbeat_t,  # members' busy heartbeats
     "MANDATE": m.migration_mandate_t,
+    "JOBS": m.job_t,  # controller -> the leader of the zone holding the job's cell (and the super-leader)
+    "LEASE": m.lease_t,  # super-leader -> the zone's leader
 }
 
 # Fleet-wide topics.
 GLOBAL_TOPICS: dict[str, type] = {
-    "DIRAC_JOBS": m.job_t,  # controller -> leaders
     "DIRAC_JOB_ACK": m.job_ack_t,  # leaders -> controller
     "DIRAC_JOB_DONE": m.job_done_t,  # leaders -> controller (confirmed)
     "DIRAC_ASSIGNMENTS": m.job_assignment_t,  # leaders -> controller (who took a job)
     "DIRAC_SUPER_HEARTBEAT": m.heartbeat_t,  # super-leader -> all (and per-zone lease acks)
     "DIRAC_ZONE_SUMMARY": m.zone_summary_t,  # leaders -> super-leader
-    "DIRAC_LEASE": m.lease_t,  # super-leader -> a zone leader
     "DIRAC_LEADER": m.leader_assignment_t,  # super-leader -> all
     "DIRAC_ELECTION": m.election_report_t,  # robots -> super-leader
     "DIRAC_SUPER_VOTE_REQUEST": m.super_vote_request_t,
@@ -70,7 +70,7 @@ def zone_channels(zone: int) -> list[str]:
 
 
 def parse_channel(channel: str) -> tuple[int | None, str]:
-    """'DIRAC_Z4_DB_UPDATE' -> (4, 'DB_UPDATE'); 'DIRAC_JOBS' -> (None, 'DIRAC_JOBS').
+    """'DIRAC_Z4_DB_UPDATE' -> (4, 'DB_UPDATE'); 'DIRAC_LEADER' -> (None, 'DIRAC_LEADER').
     Raises KeyError for a channel that is not the protocol's. (Memoised:
     called for every message received.)"""
     hit = _parsed.get(channel)

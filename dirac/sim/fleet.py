@@ -11,9 +11,8 @@ receiver (and to the receivers of a byte-identical payload re-sent while
 it is among the latest DECODED_PER_ROBOT x N: the roles never modify a
 message they receive), and the robots share one ``ZonePlanner`` that
 resolves each (zone, tick, digest) once, and a re-announced leader
-assignment a robot already holds is not queued for it, nor a lease handed
-to a node it does not name (``stale.py``: their handlers would drop them
-untouched). Every payload is still encoded by its sender and strictly
+assignment a robot already holds is not queued for it (``stale.py``: its
+handler would drop it untouched). Every payload is still encoded by its sender and strictly
 decoded. With ``share=False`` each robot decodes its own copy, runs its
 own planner and gets every copy; the digest is the same (a test checks).
 
@@ -51,7 +50,7 @@ from .fault_driver import FaultDriver
 from .faults import FaultEvent, FaultPlan
 from .network import SimNetwork
 from .results import SimResult
-from .stale import Parked, StaleMemo, foreign_lease, stale_assignment
+from .stale import Parked, StaleMemo, stale_assignment
 
 CONTROLLER = JobController.NODE
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
@@ -102,7 +101,7 @@ class FleetSim(FaultDriver):
         self.distances = Distances(sc.grid)
         self.cost = path_cost(self.distances)
         self.shared = ZonePlanner(sc.grid, sc.layout, sc.planner, self.distances, cache=4096) if sc.share else None
-        self.controller = JobController(sc.grid, sc.jobs, step_ms=sc.step_ms)
+        self.controller = JobController(sc.grid, sc.jobs, step_ms=sc.step_ms, layout=sc.layout)
         self.now = 0.0
         self.seq = 0
         self.events: list = []  # (time, seq, dst, channel, data, msg)
@@ -399,8 +398,6 @@ class FleetSim(FaultDriver):
             node = nodes[dst] if 0 <= dst < n else None
             if node is None:
                 continue
-            if msg is not None and channel == "DIRAC_LEASE" and foreign_lease(dst, msg):
-                continue  # (stale.py)
             out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
             if channel == "DIRAC_LEADER" and msg is not None and stale_assignment(node, msg):
                 self.stale.known(msg)[dst] = True  # handled: from now on stale for this node

@@ -50,8 +50,7 @@ class SimResult:
             "bytes_per_robot_per_tick": stats.bytes / robot_ticks,
             "sim_ms": sim.now, "wall_s": wall, "ticks_per_s": ticks / wall if wall > 0 else None,
             "shortcuts": ("decode once per publication (and once for byte-identical re-sends), one shared planner, "
-                          "re-announced leader assignments a robot already holds not queued, a lease handed only to the "
-                          "leader it names") if sc.share else "none",
+                          "re-announced leader assignments a robot already holds not queued") if sc.share else "none",
             "timing": timing(sim),
             "digest": digest,
         }

@@ -17,11 +17,6 @@ so a re-announcement costs numpy work over the fleet and Python work only
 for the robots that may still need it (a restarted robot is a new node:
 forgotten). The copies' arrival times are drawn for every subscriber all
 the same (the network's random stream is unchanged).
-
-Leases go out on one fleet-wide channel that every zone leader hears, Z x Z
-deliveries per round of summaries; each names its leader, and every other
-node drops it untouched (``foreign_lease``). Those copies stay in the event
-queue, in order, and are taken off it at their time, but not handed over.
 """
 
 from __future__ import annotations
@@ -64,14 +59,6 @@ class StaleMemo:
         """``robot`` restarted: a new node, that has heard nothing."""
         for arr in self._known.values():
             arr[robot] = False
-
-
-def foreign_lease(dst: int, lease: m.lease_t) -> bool:
-    """A lease reaches every zone leader (one fleet-wide channel) but names
-    one: any other node's handler (``Node._global``, ``ZoneLeader.on_lease``)
-    drops it untouched, so the simulator does not hand it over (a test
-    checks the digest against ``share=False``, where every copy is handled)."""
-    return lease.leader_id != dst
 
 
 @dataclass

@@ -34,13 +34,13 @@ a volatile writer).
     RESYNC                    reliable        16  the joiner's state; large
     HEARTBEAT                 best_effort     64  periodic: the next one replaces a lost one
     MANDATE                   reliable        16  a lost mandate wastes a balancing period
-    DIRAC_JOBS                reliable       256  a burst of jobs at start; fan-out to all leaders
+    JOBS                      reliable       256  a burst of jobs at start (per zone: its leader, the super-leader)
     DIRAC_JOB_ACK             reliable       256  the controller's records
     DIRAC_JOB_DONE            reliable       256  the controller's records
     DIRAC_ASSIGNMENTS         reliable       256  the controller's records
     DIRAC_SUPER_HEARTBEAT     best_effort     64  periodic
     DIRAC_ZONE_SUMMARY        best_effort     64  periodic; a retransmitted one would be stale
-    DIRAC_LEASE               reliable        64  still valid when late (stamped); a lost one can stop a zone
+    LEASE                     reliable        64  still valid when late (stamped); a lost one can stop a zone
     DIRAC_LEADER              reliable        32  a zone without its leader stalls
     DIRAC_ELECTION            reliable       256  fan-in of candidacies
     DIRAC_SUPER_VOTE_REQUEST  reliable        64  an election round waits for it
@@ -90,9 +90,9 @@ PROFILE: dict[str, tuple[bool, int]] = {
     "STATE_ACK": (True, 256), "TICK_ACK": (True, 256), "ROUND_DONE": (True, 32),
     "JOIN": (True, 64), "RESYNC": (True, 16),
     "HEARTBEAT": (False, 64), "MANDATE": (True, 16),
-    "DIRAC_JOBS": (True, 256), "DIRAC_JOB_ACK": (True, 256), "DIRAC_JOB_DONE": (True, 256),
+    "JOBS": (True, 256), "DIRAC_JOB_ACK": (True, 256), "DIRAC_JOB_DONE": (True, 256),
     "DIRAC_ASSIGNMENTS": (True, 256), "DIRAC_SUPER_HEARTBEAT": (False, 64),
-    "DIRAC_ZONE_SUMMARY": (False, 64), "DIRAC_LEASE": (True, 64), "DIRAC_LEADER": (True, 32),
+    "DIRAC_ZONE_SUMMARY": (False, 64), "LEASE": (True, 64), "DIRAC_LEADER": (True, 32),
     "DIRAC_ELECTION": (True, 256), "DIRAC_SUPER_VOTE_REQUEST": (True, 64), "DIRAC_SUPER_VOTE": (True, 256),
     "RAW": (True, 256),
 }

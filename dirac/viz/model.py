@@ -280,7 +280,7 @@ _HANDLERS = {
     "DIRAC_LEADER": FleetModel._leader,
     "DIRAC_SUPER_HEARTBEAT": FleetModel._super_heartbeat,
     "DIRAC_ZONE_SUMMARY": FleetModel._summary,
-    "DIRAC_JOBS": FleetModel._jobs_msg,
+    "JOBS": FleetModel._jobs_msg,
     "DIRAC_ASSIGNMENTS": FleetModel._assignment,
     "DIRAC_JOB_DONE": FleetModel._done,
 }
