@@ -69,7 +69,7 @@ def test_lazy_fields_equal_whole_fields_on_warehouse_large() -> None:
 
 def test_a_far_first_read_or_a_cut_off_cell_reads_as_the_whole_field() -> None:
     rows = ["..@" + "." * 20, "..@" + "." * 20, "..@" + "." * 20]
-    grid = parse_map(f"type octile\nheight 3\nwidth 23\nmap\n" + "\n".join(rows) + "\n")
+    grid = parse_map("type octile\nheight 3\nwidth 23\nmap\n" + "\n".join(rows) + "\n")
     guided = Guidance(grid, one_way=2.0)
     f = guided.field(0)
     assert f[1] == whole(guided, 0)[1] and not f.complete
