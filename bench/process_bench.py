@@ -91,7 +91,7 @@ def hop_in_fresh_namespace() -> float:
         return one_way_hop_ms(ns.name)
 
 
-ZONE_PORTS_URL = "udpm://239.255.76.67:7667?ttl=0&zone_ports=1"
+ONE_PORT_URL = "udpm://239.255.76.67:7667?ttl=0"  # every channel on one port (the launch default has zone ports)
 
 
 def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = STEP_MS,
@@ -211,8 +211,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rows", help="comma-separated robot counts")
     ap.add_argument("--time-limit", type=float, default=40.0, help="per row, at least 1.2 s per robot")
     ap.add_argument("--no-fast", action="store_true", help=f"without the {FAST_STEP_MS:g} ms step rows")
-    ap.add_argument("--zone-ports", action="store_true",
-                    help="each zone on its own multicast port (zone_ports=1); writes process-zone-ports.*")
+    ap.add_argument("--one-port", action="store_true",
+                    help="every channel on one multicast port, not each zone on its own (the launch default, "
+                         "zone_ports=1); writes process-one-port.*")
     args = ap.parse_args(argv)
     if os.geteuid() != 0:
         print("process_bench: needs root (a private network namespace); skipped", file=sys.stderr)
@@ -225,21 +226,23 @@ def main(argv: list[str] | None = None) -> int:
     for n, step in plan:
         t0 = time.perf_counter()
         limit = max(args.time_limit, 1.2 * n)  # 100 processes take ~40 s of the 2 cores to start
-        rows.append(row(n, limit, cores, profile=(n == 30 and step == STEP_MS and not args.zone_ports), step_ms=step,
-                        lcm_url=ZONE_PORTS_URL if args.zone_ports else None))
+        rows.append(row(n, limit, cores, profile=(n == 30 and step == STEP_MS and not args.one_port), step_ms=step,
+                        lcm_url=ONE_PORT_URL if args.one_port else None))
         print(f"process_bench: {n} robots, {step:g} ms step, done in {time.perf_counter() - t0:.0f} s: {rows[-1]}",
               file=sys.stderr)
     lines = table(rows)
     print("\n".join(lines))
     load = open("/proc/loadavg").read().split()[:3]
-    if args.zone_ports:  # beside process.md, not over it
-        md = ["# Robot processes, each zone on its own multicast port (bench/process_bench.py --zone-ports)", "",
-              f"`--lcm-url '{ZONE_PORTS_URL}'`; {cores} cores; load average at the end {' '.join(load)}.", "",
+    if args.one_port:  # beside process.md, not over it
+        md = ["# Robot processes, every channel on one multicast port (bench/process_bench.py --one-port)", "",
+              f"`--lcm-url '{ONE_PORT_URL}'`; {cores} cores; load average at the end {' '.join(load)}.", "",
               *lines]
-        (OUT / "process-zone-ports.md").write_text("\n".join(md) + "\n")
-        (OUT / "process-zone-ports.json").write_text(json.dumps(rows, indent=1))
+        (OUT / "process-one-port.md").write_text("\n".join(md) + "\n")
+        (OUT / "process-one-port.json").write_text(json.dumps(rows, indent=1))
         return 0
     md = ["# Robot processes in real time (bench/process_bench.py)", "",
+          "Each zone's channels on a multicast port of their own (zone_ports=1, the launch default; "
+          "`--one-port` for the fleet on one port: process-one-port.md).", "",
           f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
           *lines, "", "## Profile: robot 0 at 30 robots (tottime)", "", "```", profile_text(), "```"]
     (OUT / "process.md").write_text("\n".join(md) + "\n")

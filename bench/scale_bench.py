@@ -108,6 +108,7 @@ class TimedSim(FleetSim):
         self.stamps: list[float] = []  # wall time tick k was first reached
         self.first_move: tuple[float, int, int] | None = None  # (wall, messages, bytes) at tick 0
         self.first_move_cpu: float | None = None  # the process's CPU time at tick 0
+        self.memberships = [0, 0]  # (zone memberships summed over the robots, robots counted) at each new tick
 
     def _mark(self) -> None:
         now = time.perf_counter()
@@ -116,6 +117,10 @@ class TimedSim(FleetSim):
         if self.first_move is None and self.max_tick >= 0:
             self.first_move = (now, self.net.stats.messages, self.net.stats.bytes)
             self.first_move_cpu = time.process_time()
+        if self.first_move is not None:
+            nodes = [n for n in self._node if n is not None]
+            self.memberships[0] += sum(len(n.agent.memberships()) for n in nodes)
+            self.memberships[1] += len(nodes)
         if self.on_tick:
             self.on_tick(self)
 
@@ -152,6 +157,7 @@ class Record:
     us_per_robot_tick_late: float | None = None  # over the second half of the ticks only
     sim_ms_per_tick: float | None = None
     msgs_per_robot_tick: float | None = None  # after the first move
+    memberships: float | None = None  # zones a robot belongs to, mean over robots and ticks (after the first move)
     bytes_per_robot_tick: float | None = None
     msgs_per_robot_tick_whole: float | None = None  # the result's summary (start-up included)
     bytes_per_robot_tick_whole: float | None = None
@@ -232,6 +238,8 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
                 rec.us_per_robot_tick_late = (st[-1] - st[h]) / ((len(st) - 1 - h) * n) * 1e6
             stats = sim.net.stats
             rec.msgs_per_robot_tick = (stats.messages - m0) / (rec.ticks * n)
+            if sim.memberships[1]:
+                rec.memberships = sim.memberships[0] / sim.memberships[1]
             rec.bytes_per_robot_tick = (stats.bytes - b0) / (rec.ticks * n)
             if sim.tick_times:
                 rec.sim_ms_per_tick = (s["sim_ms"] - sim.tick_times[0]) / rec.ticks
@@ -302,9 +310,15 @@ def timing_table(records: Sequence[Record]) -> str:
     return markdown_table(headers, body)
 
 
+def per_membership(r: Record) -> float | None:
+    """Publications per zone membership per tick: a robot's messages are per zone it belongs to."""
+    return ratio(r.msgs_per_robot_tick, r.memberships)
+
+
 def traffic_table(records: Sequence[Record]) -> str:
     base = next((r for r in records if r.robots == 100 and r.msgs_per_robot_tick), None)
-    headers = ["robots", "msg/robot/tick", "x 100 row", "target", "bytes/robot/tick",
+    headers = ["robots", "msg/robot/tick", "x 100 row", "target", "zones/robot", "msg/zone membership/tick",
+               "x 100 row", "bytes/robot/tick",
                "msg/robot/tick whole run", "bytes/robot/tick whole run", "collisions", "jobs done/published",
                "leader changes", "digest", "status"]
     body = []
@@ -312,7 +326,9 @@ def traffic_table(records: Sequence[Record]) -> str:
         status = {"ok": "ok", "unsafe": f"UNSAFE {r.violations}", "error": f"ERROR {r.error}"}[r.status]
         body.append([r.robots, fmt(r.msgs_per_robot_tick, 2),
                      fmt(ratio(r.msgs_per_robot_tick, base.msgs_per_robot_tick if base else None), 2),
-                     "constant (1.00)" if r.robots != 100 else None, fmt(r.bytes_per_robot_tick, 0),
+                     "constant (1.00)" if r.robots != 100 else None, fmt(r.memberships, 3),
+                     fmt(per_membership(r), 2), fmt(ratio(per_membership(r), per_membership(base) if base else None), 2),
+                     fmt(r.bytes_per_robot_tick, 0),
                      fmt(r.msgs_per_robot_tick_whole, 2), fmt(r.bytes_per_robot_tick_whole, 0),
                      r.collisions, f"{r.jobs_done}/{r.jobs_published}" if r.jobs_done is not None else None,
                      r.leader_changes, (r.digest or "–")[:16], status])
@@ -349,6 +365,13 @@ def target_lines(records: Sequence[Record]) -> list[str]:
                    + f" (max/min {spread:.2f}; {'constant within 10%' if spread <= 1.1 else 'NOT constant'}"
                    + (", falling with the fleet size" if vals == sorted(vals, key=lambda x: -x[1]) and spread > 1.1
                       else "") + ")")
+    per = [(r.robots, per_membership(r), r.memberships) for r in records if per_membership(r)]
+    if len(per) > 1:
+        spread = max(v for _, v, _ in per) / min(v for _, v, _ in per)
+        out.append("the same per zone membership (a robot in a zones' overlap belongs to, and talks to, each; "
+                   "smaller zones on the same map have more of their robots in overlaps): "
+                   + ", ".join(f"{n}: {v:.2f} ({z:.3f} zones/robot)" for n, v, z in per)
+                   + f" (max/min {spread:.2f}; {'constant within 10%' if spread <= 1.1 else 'NOT constant'})")
     starts = [(r.robots, r.startup_s) for r in records if r.startup_s is not None]
     if len(starts) > 1:
         out.append("start-up (not a target; wall s until the first move): "
@@ -380,7 +403,8 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "after the first move carry one-off work, such as the guidance distance field of every robot's first "
         "goal, one full-map BFS each); `whole run` = the result's wall_s / (ticks x N), start-up included. "
         "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
-        "(start-up included). Targets: >= 1 tick/s at 10,000 robots, per-robot cost growth <= 1.5x from 100 to "
+        "(start-up included); zones/robot = the zones a robot belongs to (mean over robots, sampled at each "
+        "tick), and msg/zone membership/tick = msg/robot/tick / zones/robot. Targets: >= 1 tick/s at 10,000 robots, per-robot cost growth <= 1.5x from 100 to "
         "10,000 robots, messages per robot per tick constant."),
         "",
         "## Time", "", timing_table(records), "",

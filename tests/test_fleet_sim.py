@@ -161,6 +161,20 @@ def test_timing_changes_no_decision(n: int, jobs: int, seed: int, spread: str) -
 
 
 # ------------------------------------------------------------ traffic
+def test_a_job_reaches_its_zones_leader_not_every_leader() -> None:
+    """Jobs and leases go out on their zone's channel: once every zone has a
+    leader, each zone's JOBS and LEASE channels reach that leader alone (a
+    fleet-wide channel reached every leader: O(zones) deliveries a job)."""
+    sim = FleetSim(scenario(24, 24, seed=5))
+    res = sim.run()
+    check(res, 24)
+    leaders = {z: l for z, l in sim.leader_of.items() if l >= 0}
+    assert len(leaders) >= 6, leaders
+    for z, leader in sorted(leaders.items()):
+        for topic in ("JOBS", "LEASE"):
+            assert sim.net.subscribers(f"DIRAC_Z{z}_{topic}") == (leader,), (z, topic)
+
+
 def test_messages_per_robot_per_tick_do_not_grow_with_the_fleet() -> None:
     """Each robot talks to its zones only: three times the fleet on the same
     map is not more traffic per robot and tick (it is less: the zones'

@@ -63,12 +63,18 @@ def test_launch_url_rules():
         resolve_url("memq://", True)
 
 
-def test_a_launch_with_zone_ports_is_not_recorded_by_a_one_port_logger(tmp_path):
+def test_a_launch_with_zone_ports_records_every_port(tmp_path):
+    """An isolated launch puts each zone on its own port (the default): its
+    --record runs a logger on the global port and on each zone's."""
     from dirac.cli import build_parser
     from dirac.cli.launch import spec_of
     from dirac.runtime.launcher import Launch, LaunchConfig
 
     spec = spec_of(build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--zones", "2x2"]))
-    url = "udpm://239.255.76.67:7667?ttl=0&zone_ports=1"
-    with pytest.raises(ValueError, match="zone_ports"):
-        Launch(LaunchConfig(spec, isolate=True, lcm_url=url, record=str(tmp_path / "run.log"), run_dir=tmp_path))
+    launch = Launch(LaunchConfig(spec, isolate=True, record=str(tmp_path / "run.log"), run_dir=tmp_path))
+    assert "zone_ports=1" in launch.url
+    assert [u for u, _ in launch.record_parts] == ["udpm://239.255.76.67:7667?ttl=0",
+                                                   *(f"udpm://239.255.76.67:{7668 + z}?ttl=0" for z in range(4))]
+    one = Launch(LaunchConfig(spec, isolate=True, lcm_url="udpm://239.255.76.67:7667?ttl=0",
+                              record=str(tmp_path / "one.log"), run_dir=tmp_path / "one"))
+    assert [u for u, _ in one.record_parts] == ["udpm://239.255.76.67:7667?ttl=0"]

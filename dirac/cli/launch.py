@@ -103,6 +103,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"  fault: {line}")
     out_file = sys.stderr if args.json else sys.stdout
     print(timing_line(s.get("timing", {})), file=out_file)
+    rec = s.get("recorded")
+    if rec:
+        cut = f"; cut off mid-event: {', '.join(rec['truncated'])}" if rec["truncated"] else ""
+        print(f"recorded: {rec['path']} ({rec['events']} events from {rec['ports']} port"
+              f"{'s' if rec['ports'] > 1 else ''}){cut}", file=out_file)
     if args.compare_sim:
         d = FleetSim(sim.scenario(args, args.seed)).run().summary["digest"]
         same = "the same run" if d == s["digest"] else "a different run (see what timing decided above)"

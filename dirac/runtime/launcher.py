@@ -30,10 +30,14 @@ from .hal_links import HalLinks
 from .mesh import UDPM_TTL1, Mesh
 from .netns import Namespace
 from .procs import Proc, stop_all
+from .recorder import Merged, logger_urls, merge_logs
 from .results import ProcessRun
 from .scenario import Spec, write_spec
 
-UDPM = DEFAULT_URL  # (ttl=0: the host only; multicast only inside the run's namespace)
+# ttl=0: the host only (multicast only inside the run's namespace); zone
+# ports: a robot receives its zones' traffic only, not the whole fleet's
+# (30 robots 4.49 -> 5.69 ticks/s, 60: 1.48 -> 2.8; bench/out/process*.md)
+UDPM = DEFAULT_URL + "&zone_ports=1"
 LCM_SITE = Path(lcm.__file__).resolve().parent.parent  # site-packages: bin/, share/java/
 READY_S = 120.0  # every process ready within this (30 cold Python starts on 2 cores take ~20 s)
 
@@ -97,16 +101,17 @@ class Launch:
         self.mesh_mode = any(e.kind == "partition" for e in cfg.faults.events)
         check_plan(cfg.faults, cfg.isolate)
         self.url, self.hub_port = resolve_url(cfg.lcm_url or (UDPM_TTL1 if self.mesh_mode else None), cfg.isolate)
-        if cfg.record and "zone_ports=1" in self.url:
-            raise ValueError("--record: lcm-logger hears one port, and zone_ports=1 puts each zone on its own")
         self.run_dir = Path(cfg.run_dir or tempfile.mkdtemp(prefix="dirac-launch-"))
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        urls = logger_urls(self.url, len(cfg.spec.layout)) if cfg.record else []
+        self.record_parts = [(u, self.run_dir / "logs" / f"record-{k}.lcm") for k, u in enumerate(urls)]
         self.n = cfg.spec.roster
         names = ["world", "jobs", "logger", *(f"agent-{r}" for r in range(self.n))]
         tag = f"dirac-{os.getpid()}"
         self.ns = (Mesh(tag, names) if self.mesh_mode else Namespace(tag)) if cfg.isolate else None
         self.procs: dict[str, Proc] = {}
-        self.extra: list[Proc] = []  # hub, logger
+        self.extra: list[Proc] = []  # hub, loggers
+        self.recorded: Merged | None = None  # the --record log, once merged
         self.epoch = 0.0
         self.links = HalLinks(cfg.spec.hals or ["sim"] * self.n, self.run_dir, cfg.isolate, cfg.robot_faults)
         if self.links.robots() and self.mesh_mode:
@@ -136,10 +141,10 @@ class Launch:
             hub.start()
             self.extra.append(hub)
             self._wait_port(self.hub_port)
-        if self.cfg.record:
-            rec = Proc("logger", self._prefix("logger") + [lcm_binary("lcm-logger"), "-f", f"--lcm-url={self.url}",
-                                                   str(Path(self.cfg.record).resolve())],
-                       self.run_dir / "logs" / "logger.log", env=self._env())
+        for k, (url, part) in enumerate(self.record_parts):  # a logger per port (recorder.py)
+            rec = Proc("logger", self._prefix("logger") + [lcm_binary("lcm-logger"), "-f", f"--lcm-url={url}",
+                                                   str(part)],
+                       self.run_dir / "logs" / f"logger-{k}.log", env=self._env())
             rec.start()
             self.extra.append(rec)
         watch = ["--watch-url", dds_url()] if self.cfg.transport == "dds" else []
@@ -205,11 +210,17 @@ class Launch:
         if self.ns is not None:
             self.ns.__enter__()
         try:
-            return self._run()
+            out = self._run()
         finally:
             stop_all(list(self.procs.values()) + self.extra[::-1])
             if self.ns is not None:
                 self.ns.delete()
+            if self.cfg.record:  # (the loggers have stopped: their parts are whole)
+                self.recorded = merge_logs([p for _, p in self.record_parts], Path(self.cfg.record).resolve())
+        if self.recorded is not None:
+            out["summary"]["recorded"] = {"path": str(Path(self.cfg.record).resolve()), "ports": len(self.record_parts),
+                                          "events": self.recorded.events, "truncated": self.recorded.truncated}
+        return out
 
     def _run(self) -> dict:
         spec = self.cfg.spec

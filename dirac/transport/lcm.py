@@ -7,7 +7,8 @@ go to port PORT+1+Z of the group, the fleet's global ones stay on PORT. A
 robot then receives only its zones' traffic instead of the whole fleet's
 (LCM's receive thread reads every datagram of its port, and a publish is
 copied to every socket on it). lcm-logger and lcm-spy listen on one port:
-a run with zone ports is not recorded whole by them.
+``dirac launch --record`` runs a logger per port and merges their logs
+(``runtime/recorder.py``).
 
 Subscriptions are exact channel names: LCM takes a regex, so the name is
 escaped and anchored (``DIRAC_Z1_TICK`` must not also receive
