@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import lcm
-import pytest
 
 from dirac.runtime.recorder import logger_urls, merge_logs
 
