@@ -29,6 +29,7 @@ from dirac.sim.faults import FaultSpecError, parse_faults
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
 from dirac.sim.network import LinkModel
 from dirac.sim.results import SimResult
+from dirac.world.grid import Grid
 from dirac.world.maps import load_paper_map
 from dirac.world.zones import ZoneLayout
 
@@ -161,6 +162,50 @@ def test_timing_changes_no_decision(n: int, jobs: int, seed: int, spread: str) -
 
 
 # ------------------------------------------------------------ traffic
+def tiled(tiles: int, size: int = 12) -> Scenario:
+    """``tiles`` copies side by side of one open size x size zone with the
+    same five robots and three jobs: the fleet grows, nothing else does."""
+    grid = Grid(np.ones((size, size * tiles), dtype=bool))
+    starts, jobs = [], []
+    for t in range(tiles):
+        x0 = t * size
+        starts += [r * grid.width + x0 + c for r, c in ((3, 3), (3, 8), (8, 3), (8, 8), (5, 6))]
+        for r, c, ms in ((1, 10, 0.0), (10, 1, 0.0), (6, 6, 3000.0)):
+            jobs.append(JobSpec(len(jobs), r * grid.width + x0 + c, release_ms=ms))
+    return Scenario(grid, ZoneLayout(size, size * tiles, 1, tiles, 1), starts, jobs, seed=1, max_ticks=300)
+
+
+class FromFirstMove(FleetSim):
+    """Keeps the network's counters as they were at the first move (tick 0)."""
+
+    at_first_move: tuple[int, dict[str, int]] | None = None
+
+    def _advance(self, tick: int) -> None:
+        if self.at_first_move is None:
+            self.at_first_move = (self.net.stats.messages, dict(self.net.stats.heard))
+        super()._advance(tick)
+
+
+def test_messages_per_robot_per_tick_are_the_same_for_four_times_the_fleet() -> None:
+    """10, 20 and 40 robots, zones of one size at one density: each robot
+    talks to its zones only, so what it sends and what it hears per tick do
+    not grow with the fleet (no channel reaches every robot or every leader
+    each round). Counted from the first move: the leaders' first namings
+    reach every robot once. Heard, but for ROUND_DONE: a zone hears its
+    neighbours', and a row of 2 zones has fewer per zone than a row of 8."""
+    sent, heard = {}, {}
+    for tiles in (2, 4, 8):
+        sim = FromFirstMove(tiled(tiles))
+        s = check(sim.run(), 3 * tiles)
+        sent0, heard0 = sim.at_first_move
+        robot_ticks = s["ticks"] * 5 * tiles
+        sent[5 * tiles] = (sim.net.stats.messages - sent0) / robot_ticks
+        heard[5 * tiles] = sum(k - heard0.get(ch, 0) for ch, k in sim.net.stats.heard.items()
+                               if not ch.endswith("_ROUND_DONE")) / robot_ticks
+    assert max(sent.values()) <= 1.05 * min(sent.values()), sent
+    assert max(heard.values()) <= 1.05 * min(heard.values()), heard
+
+
 def test_a_job_reaches_its_zones_leader_not_every_leader() -> None:
     """Jobs and leases go out on their zone's channel: once every zone has a
     leader, each zone's JOBS and LEASE channels reach that leader alone (a

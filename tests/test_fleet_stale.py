@@ -108,7 +108,7 @@ def test_parked_events_are_taken_once_and_only_when_later() -> None:
 
 class RestartAfterReannouncement(FleetSim):
     """Crashes and restarts, right after a leader assignment goes out, the
-    lowest robot that already holds it, the first few times: with the
+    lowest robot it goes to that already holds it, the first few times: with the
     shortcut its copy was parked, and the new node must get it."""
 
     def __init__(self, sc: Scenario) -> None:
@@ -117,9 +117,10 @@ class RestartAfterReannouncement(FleetSim):
         self.reinjected = 0
 
     def _publish(self, src, p) -> None:
-        msg = decode(p.channel, p.data) if p.channel == "DIRAC_LEADER" else None
+        msg = decode(p.channel, p.data) if p.channel.endswith("_LEADER") else None  # a naming or a re-announcement
+        hearing = set(self.net.subscribers(p.channel))
         holders = [] if msg is None else [r for r in sorted(self.nodes)
-                                          if r != src and stale_assignment(self.nodes[r], msg)]
+                                          if r != src and r in hearing and stale_assignment(self.nodes[r], msg)]
         super()._publish(src, p)
         if holders and self.restarts < 3:
             self.restarts += 1

@@ -100,7 +100,8 @@ class ZoneLeader(Recovery, Membership):
     def channels(self) -> list[str]:
         own = [zone_channel(self.zone, t) for t in
                ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE", "JOBS", "LEASE")]
-        return own + [zone_channel(n, "ROUND_DONE") for n in self.layout.neighbours(self.zone)]
+        nbrs = self.layout.neighbours(self.zone)
+        return own + [zone_channel(z, "LEADER") for z in (self.zone, *nbrs)] + [zone_channel(n, "ROUND_DONE") for n in nbrs]
 
     def _ch(self, topic: str) -> str:
         return zone_channel(self.zone, topic)

@@ -31,6 +31,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Callable
 
+import dirac_msgs as m
 import numpy as np
 
 from sim_backend.world import World
@@ -53,7 +54,9 @@ from .results import SimResult
 from .stale import Parked, StaleMemo, stale_assignment
 
 CONTROLLER = JobController.NODE
-OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
+LeaderAssignment = m.leader_assignment_t
+OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "LEADER", "DIRAC_SUPER_HEARTBEAT")
+ASSIGNMENTS = ("DIRAC_LEADER", "LEADER")  # a naming (to all) and a zone's re-announcement
 GC_STEPS = 1 << 22  # steps between garbage collections during a run (see FleetSim._loop)
 DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
@@ -206,7 +209,7 @@ class FleetSim(FaultDriver):
         msg = self._decode_shared(p) if self.sc.share else None
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
-        if topic == "DIRAC_LEADER" and msg is not None:
+        if (topic == "DIRAC_LEADER" or topic == "LEADER") and msg is not None:
             self._publish_assignment(src, p.channel, p.data, msg)
             return
         events, push, seq = self.events, heapq.heappush, self.seq
@@ -265,7 +268,7 @@ class FleetSim(FaultDriver):
             s.add(bytes(a.digest))
             if len(s) == 2:
                 self.digest_splits += 1
-        elif topic == "DIRAC_LEADER":
+        elif topic in ASSIGNMENTS:
             prev = self.leader_of.get(a.zone)
             if prev != a.leader_id:
                 if prev is not None:
@@ -399,7 +402,7 @@ class FleetSim(FaultDriver):
             if node is None:
                 continue
             out = node.handle_msg(channel, msg, now) if msg is not None else node.handle(channel, data, now)
-            if channel == "DIRAC_LEADER" and msg is not None and stale_assignment(node, msg):
+            if type(msg) is LeaderAssignment and stale_assignment(node, msg):
                 self.stale.known(msg)[dst] = True  # handled: from now on stale for this node
             if out:
                 apply(dst, out)

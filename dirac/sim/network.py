@@ -116,6 +116,7 @@ class NetStats:
     cut: int = 0
     sent_msgs: dict[int, int] = field(default_factory=dict)
     sent_bytes: dict[int, int] = field(default_factory=dict)
+    heard: dict[str, int] = field(default_factory=dict)  # channel -> copies returned (deliveries by channel)
 
 
 def _deliveries(times, dsts, channel: str, data: bytes) -> list[Delivery]:
@@ -294,6 +295,12 @@ class SimNetwork:
         return self._send(now, src, channel, data, True)
 
     def _send(self, now: float, src: int, channel: str, data: bytes, arrays: bool):
+        copies = self._copies(now, src, channel, data, arrays)
+        heard = self.stats.heard
+        heard[channel] = heard.get(channel, 0) + len(copies[0])
+        return copies
+
+    def _copies(self, now: float, src: int, channel: str, data: bytes, arrays: bool):
         stats = self.stats
         size = len(data)
         stats.messages += 1
