@@ -107,6 +107,7 @@ class TimedSim(FleetSim):
         self.on_tick = on_tick
         self.stamps: list[float] = []  # wall time tick k was first reached
         self.first_move: tuple[float, int, int] | None = None  # (wall, messages, bytes) at tick 0
+        self.heard_at_first_move = 0  # copies delivered by then
         self.first_move_cpu: float | None = None  # the process's CPU time at tick 0
         self.memberships = [0, 0]  # (zone memberships summed over the robots, robots counted) at each new tick
 
@@ -116,6 +117,7 @@ class TimedSim(FleetSim):
             self.stamps.append(now)
         if self.first_move is None and self.max_tick >= 0:
             self.first_move = (now, self.net.stats.messages, self.net.stats.bytes)
+            self.heard_at_first_move = self.net.stats.deliveries
             self.first_move_cpu = time.process_time()
         if self.first_move is not None:
             nodes = [n for n in self._node if n is not None]
@@ -158,6 +160,7 @@ class Record:
     sim_ms_per_tick: float | None = None
     msgs_per_robot_tick: float | None = None  # after the first move
     memberships: float | None = None  # zones a robot belongs to, mean over robots and ticks (after the first move)
+    heard_per_robot_tick: float | None = None  # copies delivered after the first move / (ticks x N)
     bytes_per_robot_tick: float | None = None
     msgs_per_robot_tick_whole: float | None = None  # the result's summary (start-up included)
     bytes_per_robot_tick_whole: float | None = None
@@ -238,6 +241,7 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
                 rec.us_per_robot_tick_late = (st[-1] - st[h]) / ((len(st) - 1 - h) * n) * 1e6
             stats = sim.net.stats
             rec.msgs_per_robot_tick = (stats.messages - m0) / (rec.ticks * n)
+            rec.heard_per_robot_tick = (stats.deliveries - sim.heard_at_first_move) / (rec.ticks * n)
             if sim.memberships[1]:
                 rec.memberships = sim.memberships[0] / sim.memberships[1]
             rec.bytes_per_robot_tick = (stats.bytes - b0) / (rec.ticks * n)
@@ -318,7 +322,7 @@ def per_membership(r: Record) -> float | None:
 def traffic_table(records: Sequence[Record]) -> str:
     base = next((r for r in records if r.robots == 100 and r.msgs_per_robot_tick), None)
     headers = ["robots", "msg/robot/tick", "x 100 row", "target", "zones/robot", "msg/zone membership/tick",
-               "x 100 row", "bytes/robot/tick",
+               "x 100 row", "heard/robot/tick", "x 100 row", "bytes/robot/tick",
                "msg/robot/tick whole run", "bytes/robot/tick whole run", "collisions", "jobs done/published",
                "leader changes", "digest", "status"]
     body = []
@@ -328,6 +332,8 @@ def traffic_table(records: Sequence[Record]) -> str:
                      fmt(ratio(r.msgs_per_robot_tick, base.msgs_per_robot_tick if base else None), 2),
                      "constant (1.00)" if r.robots != 100 else None, fmt(r.memberships, 3),
                      fmt(per_membership(r), 2), fmt(ratio(per_membership(r), per_membership(base) if base else None), 2),
+                     fmt(r.heard_per_robot_tick, 2),
+                     fmt(ratio(r.heard_per_robot_tick, base.heard_per_robot_tick if base else None), 2),
                      fmt(r.bytes_per_robot_tick, 0),
                      fmt(r.msgs_per_robot_tick_whole, 2), fmt(r.bytes_per_robot_tick_whole, 0),
                      r.collisions, f"{r.jobs_done}/{r.jobs_published}" if r.jobs_done is not None else None,
@@ -404,7 +410,9 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "goal, one full-map BFS each); `whole run` = the result's wall_s / (ticks x N), start-up included. "
         "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
         "(start-up included); zones/robot = the zones a robot belongs to (mean over robots, sampled at each "
-        "tick), and msg/zone membership/tick = msg/robot/tick / zones/robot. Targets: >= 1 tick/s at 10,000 robots, per-robot cost growth <= 1.5x from 100 to "
+        "tick), and msg/zone membership/tick = msg/robot/tick / zones/robot; heard/robot/tick = copies "
+        "delivered after the first move / (ticks x N) (re-announced leader assignments parked by the simulator "
+        "included). Targets: >= 1 tick/s at 10,000 robots, per-robot cost growth <= 1.5x from 100 to "
         "10,000 robots, messages per robot per tick constant."),
         "",
         "## Time", "", timing_table(records), "",
