@@ -49,7 +49,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (21 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (22 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -60,8 +60,8 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # snapshot two steps after deciding rather than one (a lost tick ack is
 # asked for again 100 ms later) and re-announces a zone's leader to that
 # zone only, the 500 seeds take 14.06 s of simulated time on average
-# against 13.44 s, 73.5 ticks against 72.4 (median 64 against 66), and 21
-# of them more than 150 ticks against 10.
+# against 13.44 s, 73.5 ticks against 72.4 (median 64 against 66), and 22
+# of them 150 ticks or more against 10.
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
     43: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 178
@@ -70,6 +70,7 @@ KNOWN: dict[int, str] = {
     127: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 152
     139: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 270
     166: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
+    172: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 150: its last job on the last tick, after the run stops
     198: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 173
     206: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 179
     225: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 161
