@@ -38,7 +38,7 @@ def test_parts_merge_in_receive_time_order_ties_by_part_then_own_order(tmp_path)
 
 
 def test_a_port_nothing_was_said_on_adds_nothing(tmp_path):
-    a, out = tmp_path / "a.lcm", tmp_path / "run.log"
+    a, out = tmp_path / "a.lcm", tmp_path / "out" / "run.log"  # (its folder made, as lcm-logger makes it)
     write(a, [(1, "X", b"x")])
     (tmp_path / "empty.lcm").write_bytes(b"")
     assert merge_logs([a, tmp_path / "empty.lcm", tmp_path / "never.lcm"], out) == (1, [])

@@ -60,6 +60,7 @@ def merge_logs(parts: Sequence[Path], out: Path) -> Merged:
     the part listed first, then each part's own order)."""
     truncated: list[str] = []
     streams = [_events(p, i, truncated) for i, p in enumerate(parts)]
+    out.parent.mkdir(parents=True, exist_ok=True)  # (as lcm-logger does)
     log = lcm.EventLog(str(out), "w", overwrite=True)
     n = 0
     try:
