@@ -7,7 +7,11 @@ once on arrival; arms and disarms on ``MAV_CMD_COMPONENT_ARM_DISARM`` with a
 ``COMMAND_ACK``; takes ``SET_POSITION_TARGET_LOCAL_NED`` (local NED frame,
 position-only mask, the tick in ``time_boot_ms``) while armed, each tick
 at most once, and echoes the target it holds as ``POSITION_TARGET_LOCAL_NED``
-(its own spot when it gives one up). Without a GCS heartbeat for
+(its own spot when it gives one up). A target that comes while a move is
+under way is taken next, when the body ends its step (an autopilot takes a
+new target at any time, and a grid robot stops on a cell, never between
+two): a GCS judges arrival by position, within a tolerance, and may send
+the next one before the last step is done. Without a GCS heartbeat for
 ``gcs_timeout_ms`` it holds still and disarms (a GCS failsafe). Signing
 and faults as ``hal.mavlink_link`` and ``sim_backend.robot_faults`` say.
 """
@@ -43,6 +47,7 @@ class MavlinkRover:
         self.battery = 100  # % (SYS_STATUS.battery_remaining)
         self.last_tick = -1
         self.target: tuple[int, int] | None = None  # (tick, cell) under way
+        self.next: tuple[int, int] | None = None  # (tick, cell) taken while a move was under way: started after it
         self.held: dict[int, tuple[float, float]] = {}  # tick -> the echo it was answered with (last few)
         self.gcs_heard = float("-inf")
         self.next_beat = self.next_pos = 0.0
@@ -62,6 +67,7 @@ class MavlinkRover:
         if self.gcs_heard > 0 and now - self.gcs_heard > self.gcs_timeout_ms and self.armed:
             self.armed = False  # failsafe: hold still
             self.body.stop()
+            self.next = None  # (nothing new is started)
         self.body.on_timer(now)
         for res in self.body.poll(now):
             if self.target is not None and res.tick == self.target[0]:
@@ -69,6 +75,9 @@ class MavlinkRover:
                 if not res.ok:  # given up: the target is where it stands
                     self._echo(res.tick, *self.frame.to_metres(res.cell))
                 self._position(now)
+                if self.next is not None:
+                    (tick, cell), self.next = self.next, None
+                    self._start(tick, cell, now)
         if now >= self.next_beat:
             self.next_beat = now + self.heartbeat_ms
             mode = mav.MAV_MODE_FLAG_GUIDED_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
@@ -90,6 +99,7 @@ class MavlinkRover:
             self.armed = m.param1 == 1
             if not self.armed:
                 self.body.stop()
+                self.next = None  # (nothing new is started)
             self.conn.mav.command_ack_send(m.command, mav.MAV_RESULT_ACCEPTED)
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             f = self.faults.hit("rx", ("drop-rx", "dup-rx"))
@@ -113,11 +123,19 @@ class MavlinkRover:
         here = self.body.pose()
         cell = self.frame.to_cell(m.x, m.y)
         stale = self.last_tick >= 0 and not 0 < ahead < TICK_MOD // 2
-        if stale or not self.armed or self.target is not None or cell is None:
+        if stale or not self.armed or self.next is not None or cell is None:
             self.refused += 1
             self._echo(low, *self.frame.to_metres(here))
             return
         self.last_tick = tick
+        if self.target is not None:  # a move under way: this one next (see the module's docstring)
+            self.next = (tick, cell)
+            self._echo(low, m.x, m.y)
+            return
+        self._start(tick, cell, now)
+
+    def _start(self, tick: int, cell: int, now: float) -> None:
+        low, here = tick % TICK_MOD, self.body.pose()
         f = self.faults.hit("moves", ("refuse", "stall", "die")) if cell != here else None
         if f == "die":
             self.dead = True
@@ -127,7 +145,8 @@ class MavlinkRover:
             self._echo(low, *self.frame.to_metres(here))
             return
         self.target = (tick, cell)
-        self._echo(low, m.x, m.y)
+        if low not in self.held:  # (a target taken next was echoed when it came)
+            self._echo(low, *self.frame.to_metres(cell))
         if f == "stall":
             self.stalled = True
             return

@@ -86,3 +86,28 @@ def test_wrong_frame_or_mask_is_refused(link):
     target(gcs, 1, 1, mask=0)
     exchange(rover, gcs)
     assert rover.refused == 2 and rover.executed == [] and body.pose() == 0
+
+
+def test_a_target_sent_before_the_last_step_ends_is_taken_next():
+    """A GCS judges arrival by position within a tolerance, so the next
+    target can come while the body ends its step: the rover takes it next
+    (it used to refuse it, busy, and echo the cell it started from: a HAL
+    under load then gave the move up, blocked)."""
+    port = free_udp_port()
+    body = FreeBody(1, 0, FRAME, speed=5.0)  # a step of 200 ms
+    rover = MavlinkRover(1, f"udpin:127.0.0.1:{port}", body, FRAME, heartbeat_ms=20, position_ms=20)
+    gcs = connect(f"udpout:127.0.0.1:{port}", GCS_SYSID, None)
+    try:
+        rover.armed = True
+        target(gcs, 0, 1)
+        got = exchange(rover, gcs, 0.05)
+        assert body.move is not None and body.pose() == 0  # under way
+        target(gcs, 1, 2)
+        got += exchange(rover, gcs, 0.05)
+        assert body.move is not None and rover.next == (1, 2)  # taken, next
+        got += exchange(rover, gcs, 0.6)
+        assert rover.executed == [(0, 1), (1, 2)] and body.pose() == 2 and rover.refused == 0
+        assert echoes(got) == [(0, 1), (1, 2)]
+    finally:
+        gcs.close()
+        rover.close()
