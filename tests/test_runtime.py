@@ -78,3 +78,18 @@ def test_a_launch_with_zone_ports_records_every_port(tmp_path):
     one = Launch(LaunchConfig(spec, isolate=True, lcm_url="udpm://239.255.76.67:7667?ttl=0",
                               record=str(tmp_path / "one.log"), run_dir=tmp_path / "one"))
     assert [u for u, _ in one.record_parts] == ["udpm://239.255.76.67:7667?ttl=0"]
+
+def test_a_record_that_cannot_be_written_is_said_not_raised(tmp_path):
+    """The parts are merged in the launch's finally: a failure there must not
+    hide the run's own error, so it is reported, and the parts kept."""
+    from dirac.cli import build_parser
+    from dirac.cli.launch import spec_of
+    from dirac.runtime.launcher import Launch, LaunchConfig
+
+    spec = spec_of(build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--zones", "2x2"]))
+    (tmp_path / "a-file").write_text("")
+    said = []
+    launch = Launch(LaunchConfig(spec, isolate=True, record=str(tmp_path / "a-file" / "run.log"),
+                                 run_dir=tmp_path / "run"), progress=said.append)
+    launch._merge_record()
+    assert launch.recorded is None and len(said) == 1 and "not written" in said[0] and "a-file" in said[0]

@@ -101,7 +101,8 @@ class ZoneLeader(Recovery, Membership):
         own = [zone_channel(self.zone, t) for t in
                ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE", "JOBS", "LEASE")]
         nbrs = self.layout.neighbours(self.zone)
-        return own + [zone_channel(z, "LEADER") for z in (self.zone, *nbrs)] + [zone_channel(n, "ROUND_DONE") for n in nbrs]
+        return (own + [zone_channel(z, "LEADER") for z in (self.zone, *nbrs)]  # (its neighbours' re-announced too)
+                + [zone_channel(n, "ROUND_DONE") for n in nbrs])
 
     def _ch(self, topic: str) -> str:
         return zone_channel(self.zone, topic)

@@ -164,7 +164,8 @@ class SuperLeader(Epochs):
         return publish(zone_channel(s.zone, "LEASE"), lease)
 
     def _vacancies(self) -> None:
-        self.vacant_zones = tuple(z for z in range(len(self.layout)) if self.leaders.get(z, (VACANT, 0))[0] == VACANT)
+        leaders = self.leaders
+        self.vacant_zones = tuple(z for z in range(len(self.layout)) if leaders.get(z, (VACANT, 0))[0] == VACANT)
 
     def on_job(self, job: m.job_t, now: float) -> None:
         """A job for a zone with no leader: that zone needs one (an
@@ -206,7 +207,8 @@ class SuperLeader(Epochs):
         self.beats += 1
         if self.beats % 5 == 0:  # assignments again, for those that missed them: to whom each concerns,
             # the zone's members and its neighbours' leaders (fleet-wide it was zones x robots copies)
-            out += [publish(zone_channel(z, "LEADER"), self._assignment(z, l, t)) for z, (l, t) in sorted(self.leaders.items())]
+            out += [publish(zone_channel(z, "LEADER"), self._assignment(z, l, t))
+                    for z, (l, t) in sorted(self.leaders.items())]
         if now >= self.grace_until:
             out += self._elect(now)
         return out

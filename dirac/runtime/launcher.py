@@ -216,11 +216,19 @@ class Launch:
             if self.ns is not None:
                 self.ns.delete()
             if self.cfg.record:  # (the loggers have stopped: their parts are whole)
-                self.recorded = merge_logs([p for _, p in self.record_parts], Path(self.cfg.record).resolve())
+                self._merge_record()
         if self.recorded is not None:
             out["summary"]["recorded"] = {"path": str(Path(self.cfg.record).resolve()), "ports": len(self.record_parts),
                                           "events": self.recorded.events, "truncated": self.recorded.truncated}
         return out
+
+    def _merge_record(self) -> None:
+        """The loggers' parts into the --record log; a failure said, not raised
+        (from a finally it would hide the run's own error, if any)."""
+        try:
+            self.recorded = merge_logs([p for _, p in self.record_parts], Path(self.cfg.record).resolve())
+        except (OSError, ValueError) as exc:
+            self.progress(f"launch: --record {self.cfg.record}: not written: {exc} (parts in {self.run_dir}/logs)")
 
     def _run(self) -> dict:
         spec = self.cfg.spec
