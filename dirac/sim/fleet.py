@@ -10,9 +10,9 @@ is decoded once per publication and the decoded message handed to every
 receiver (and to the receivers of a byte-identical payload re-sent while
 it is among the latest DECODED_PER_ROBOT x N: the roles never modify a
 message they receive), and the robots share one ``ZonePlanner`` that
-resolves each (zone, tick, digest) once, and a re-announced leader
-assignment a robot already holds is not queued for it (``stale.py``: its
-handler would drop it untouched). Every payload is still encoded by its sender and strictly
+resolves each (zone, tick, digest) once, and a leader assignment a robot
+already holds is not queued for it (``stale.py``: its handler would drop
+it untouched). Every payload is still encoded by its sender and strictly
 decoded. With ``share=False`` each robot decodes its own copy, runs its
 own planner and gets every copy; the digest is the same (a test checks).
 
