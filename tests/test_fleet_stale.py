@@ -117,7 +117,7 @@ class RestartAfterReannouncement(FleetSim):
         self.reinjected = 0
 
     def _publish(self, src, p) -> None:
-        msg = decode(p.channel, p.data) if p.channel.endswith("_LEADER") else None  # a naming or a re-announcement
+        msg = decode(p.channel, p.data) if p.channel == "DIRAC_LEADER" else None
         hearing = set(self.net.subscribers(p.channel))
         holders = [] if msg is None else [r for r in sorted(self.nodes)
                                           if r != src and r in hearing and stale_assignment(self.nodes[r], msg)]

@@ -100,9 +100,7 @@ class ZoneLeader(Recovery, Membership):
     def channels(self) -> list[str]:
         own = [zone_channel(self.zone, t) for t in
                ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE", "JOBS", "LEASE")]
-        nbrs = self.layout.neighbours(self.zone)
-        return (own + [zone_channel(z, "LEADER") for z in (self.zone, *nbrs)]  # (its neighbours' re-announced too)
-                + [zone_channel(n, "ROUND_DONE") for n in nbrs])
+        return own + [zone_channel(n, "ROUND_DONE") for n in self.layout.neighbours(self.zone)]
 
     def _ch(self, topic: str) -> str:
         return zone_channel(self.zone, topic)

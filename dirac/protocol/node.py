@@ -39,7 +39,7 @@ TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "lat
           "unconfident_epochs")
 GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
 SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION")  # and the JOBS of every zone without a leader
-MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC", "LEADER")
+MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")
 
 
 class Node(Handover):
@@ -143,8 +143,6 @@ class Node(Handover):
             return a.on_tick(msg, now) + self._hand_over(msg, now)
         if topic == "SNAPSHOT":
             return a.on_snapshot(msg, now)
-        if topic == "LEADER":  # a re-announcement (a naming comes on DIRAC_LEADER)
-            return self._on_leader(msg, now) if msg.zone == zone else []
         if topic == "JOBS":
             if self.super is not None:
                 self.super.on_job(msg, now)

@@ -205,10 +205,9 @@ class SuperLeader(Epochs):
         h.robot_id, h.role, h.zone, h.term, h.waiting_on_zone = self.me, m.heartbeat_t.SUPER_LEADER, -1, self.term, -1
         out: list[Output] = [publish("DIRAC_SUPER_HEARTBEAT", h)]
         self.beats += 1
-        if self.beats % 5 == 0:  # assignments again, for those that missed them: to whom each concerns,
-            # the zone's members and its neighbours' leaders (fleet-wide it was zones x robots copies)
-            out += [publish(zone_channel(z, "LEADER"), self._assignment(z, l, t))
-                    for z, (l, t) in sorted(self.leaders.items())]
+        if self.beats % 5 == 0:  # assignments again, for those that missed them (to every robot:
+            # zones x robots copies; to the zone's own robots only, sweep seeds 7799, 4237, 4379 failed)
+            out += [publish("DIRAC_LEADER", self._assignment(z, l, t)) for z, (l, t) in sorted(self.leaders.items())]
         if now >= self.grace_until:
             out += self._elect(now)
         return out

@@ -32,7 +32,6 @@ ZONE_TOPICS: dict[str, type] = {
     "MANDATE": m.migration_mandate_t,
     "JOBS": m.job_t,  # controller -> the leader of the zone holding the job's cell (and the super-leader)
     "LEASE": m.lease_t,  # super-leader -> the zone's leader
-    "LEADER": m.leader_assignment_t,  # super-leader -> the zone's members and neighbours' leaders (re-announced)
 }
 
 # Fleet-wide topics.
@@ -42,7 +41,7 @@ GLOBAL_TOPICS: dict[str, type] = {
     "DIRAC_ASSIGNMENTS": m.job_assignment_t,  # leaders -> controller (who took a job)
     "DIRAC_SUPER_HEARTBEAT": m.heartbeat_t,  # super-leader -> all (and per-zone lease acks)
     "DIRAC_ZONE_SUMMARY": m.zone_summary_t,  # leaders -> super-leader
-    "DIRAC_LEADER": m.leader_assignment_t,  # super-leader -> all (a naming; re-announcements go to the zone's LEADER)
+    "DIRAC_LEADER": m.leader_assignment_t,  # super-leader -> all (a naming, and re-announced)
     "DIRAC_ELECTION": m.election_report_t,  # robots -> super-leader
     "DIRAC_SUPER_VOTE_REQUEST": m.super_vote_request_t,
     "DIRAC_SUPER_VOTE": m.super_vote_t,

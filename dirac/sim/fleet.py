@@ -55,8 +55,7 @@ from .stale import Parked, StaleMemo, stale_assignment
 
 CONTROLLER = JobController.NODE
 LeaderAssignment = m.leader_assignment_t
-OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "LEADER", "DIRAC_SUPER_HEARTBEAT")
-ASSIGNMENTS = ("DIRAC_LEADER", "LEADER")  # a naming (to all) and a zone's re-announcement
+OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
 GC_STEPS = 1 << 22  # steps between garbage collections during a run (see FleetSim._loop)
 DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
@@ -209,7 +208,7 @@ class FleetSim(FaultDriver):
         msg = self._decode_shared(p) if self.sc.share else None
         _, topic = parse_channel(p.channel)
         self._observe(topic, p, msg)
-        if (topic == "DIRAC_LEADER" or topic == "LEADER") and msg is not None:
+        if topic == "DIRAC_LEADER" and msg is not None:
             self._publish_assignment(src, p.channel, p.data, msg)
             return
         events, push, seq = self.events, heapq.heappush, self.seq
@@ -268,7 +267,7 @@ class FleetSim(FaultDriver):
             s.add(bytes(a.digest))
             if len(s) == 2:
                 self.digest_splits += 1
-        elif topic in ASSIGNMENTS:
+        elif topic == "DIRAC_LEADER":
             prev = self.leader_of.get(a.zone)
             if prev != a.leader_id:
                 if prev is not None:

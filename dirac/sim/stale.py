@@ -1,9 +1,9 @@
 """Shortcut: deliveries that cannot change their receiver are not queued.
 
 The super-leader re-announces every zone's leader each fifth heartbeat to
-the zone's members and its neighbours' leaders, for those that missed the
-naming (which went to every robot): nearly all of them hold it already,
-and ``Node._on_leader`` drops it at once without touching any state. A stale assignment stays stale for the
+every robot, for those that missed one: Z x N deliveries, nearly all of an
+assignment the robot already holds, which ``Node._on_leader`` drops at
+once without touching any state. A stale assignment stays stale for the
 same node (the terms it compares with only grow), so the simulator decides
 at send time and parks the delivery instead of queueing it. A robot
 restarted while parked deliveries to it are in flight is a new node that
@@ -13,7 +13,7 @@ they arrive exactly when they would have.
 For the same reason each node is checked for an assignment (its zone,
 leader term and super term: what the check reads) only until it is found
 stale, at a send or once it has handled a copy: ``StaleMemo`` remembers it,
-so an assignment costs numpy work over its receivers and Python work only
+so a re-announcement costs numpy work over the fleet and Python work only
 for the robots that may still need it (a restarted robot is a new node:
 forgotten). The copies' arrival times are drawn for every subscriber all
 the same (the network's random stream is unchanged).

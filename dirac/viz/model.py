@@ -278,7 +278,6 @@ _HANDLERS = {
     "SNAPSHOT": FleetModel._snapshot,
     "MANDATE": FleetModel._mandate,
     "DIRAC_LEADER": FleetModel._leader,
-    "LEADER": FleetModel._leader,
     "DIRAC_SUPER_HEARTBEAT": FleetModel._super_heartbeat,
     "DIRAC_ZONE_SUMMARY": FleetModel._summary,
     "JOBS": FleetModel._jobs_msg,
