@@ -69,7 +69,8 @@ def test_over_dds_the_same_digest_as_over_lcm(first, tmp_path):
     out, _ = first
     dds = run_launch(tmp_path, "--transport", "dds")
     assert_clean(dds)
-    assert dds["summary"]["digest"] == out["summary"]["digest"]
+    assert dds["summary"]["digest"] == out["summary"]["digest"], (  # what timing decided, if it did
+        {k: dds["summary"][k] for k in ("timing", "leader_changes", "super_leader_changes", "ticks", "run_dir")})
     assert dds["summary"]["leader_changes"] == out["summary"]["leader_changes"] >= 1
 
 
