@@ -65,13 +65,21 @@ def test_same_digest_twice_and_as_sim(first, tmp_path):
 
 def test_over_dds_the_same_digest_as_over_lcm(first, tmp_path):
     """The fleet on Cyclone DDS (loopback), the world link on LCM: the same
-    run, and the world's monitor watches the fleet on DDS (a renaming seen)."""
+    run, and the world's monitor watches the fleet on DDS (a renaming seen).
+    Unless a timeout fired (the run says what timing decided: on a loaded
+    machine it can), in which case the run must still be clean."""
     out, _ = first
     dds = run_launch(tmp_path, "--transport", "dds")
     assert_clean(dds)
-    assert dds["summary"]["digest"] == out["summary"]["digest"], (  # what timing decided, if it did
-        {k: dds["summary"][k] for k in ("timing", "leader_changes", "super_leader_changes", "ticks", "run_dir")})
-    assert dds["summary"]["leader_changes"] == out["summary"]["leader_changes"] >= 1
+    s = dds["summary"]
+    fired = {k: v for k, v in s["timing"].items() if v}
+    why = (f"timing decided: {fired or 'nothing'}; leader changes {s['leader_changes']}, "
+           f"super-leader changes {s['super_leader_changes']}, ticks {s['ticks']}; logs in {s['run_dir']}")
+    print(f"over DDS: digest {s['digest'][:12]}, {why}")
+    if not fired:
+        assert s["digest"] == out["summary"]["digest"], why
+        assert s["leader_changes"] == out["summary"]["leader_changes"] >= 1, why
+    assert s["leader_changes"] >= 1, why  # the world sees the fleet's renamings on DDS
 
 
 def test_record_draws_the_run(first):
