@@ -22,6 +22,7 @@ from ..transport.lcm import zone_port_urls
 
 EVENT_HEADER = 28  # an lcm log event: sync word, number, time, channel and data lengths
 
+
 def logger_urls(url: str, zones: int) -> list[str]:
     """The URLs whose traffic makes up the run: ``url`` itself, or with
     zone ports its global port and each zone's."""
@@ -42,7 +43,7 @@ def _events(path: Path, part: int, truncated: list[str]) -> Iterator[tuple[int, 
     merge's sort key first. A part cut off mid-event yields what is whole
     and is named in ``truncated``."""
     if not path.exists() or path.stat().st_size == 0:
-        return  # a port nothing was said on (lcm-logger may not have written a header)
+        return  # a port nothing was said on (or its logger never started)
     log = lcm.EventLog(str(path), "r")
     whole = 0  # bytes of the events read (lcm's reader skips a cut-off one silently)
     try:
