@@ -22,13 +22,14 @@ import json
 import numpy as np
 import pytest
 
-from dirac.cli import main
+from dirac.cli import build_parser, main
+from dirac.cli.sim import scenario as cli_scenario
 from dirac.controller import JobSpec
 from dirac.jobs_stream import random_jobs
 from dirac.sim.faults import FaultSpecError, parse_faults
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
 from dirac.sim.network import LinkModel
-from dirac.sim.results import SimResult
+from dirac.sim.results import SimResult, lost_jobs
 from dirac.world.grid import Grid
 from dirac.world.maps import load_paper_map
 from dirac.world.zones import ZoneLayout
@@ -373,3 +374,34 @@ def test_hand_placed_jobs_each_assigned_once() -> None:
     check(res, 3)
     for j, r in sim.controller.records().items():
         assert r.done is not None and {a.robot for a in r.assignments} == {r.done.robot}, (j, r)
+
+
+SEED_4729 = ["sim", "--agents", "3", "--jobs", "3", "--seed", "4729", "--faults",
+             "loss=0.137,crash=robot2@25,partition=leader=zone1@28-56,restart=robot2@48,crash-super@99,restart@100"]
+
+
+def _seed_4729(max_ticks: int) -> FleetSim:
+    args = build_parser().parse_args(SEED_4729 + ["--max-ticks", str(max_ticks)])
+    return FleetSim(cli_scenario(args, args.seed))
+
+
+def test_a_job_its_zones_waiting_successor_holds_is_not_lost() -> None:
+    """Sweep seed 4729: zone 6's leader (robot 2, its only holder of job 1)
+    crashes; the partitioned super-leader gives the zone to itself, with no
+    state, and its snapshots (ticks 28-30) lack the job. Robot 2 restarts, is
+    named again by the new super-leader and holds the job it inherited from
+    its own store (it acks it 'held'), still waiting for its first round
+    when the run stops at 150 ticks. That job is not lost; given time, the
+    fleet does it."""
+    sim = _seed_4729(150)
+    res = sim.run()
+    assert not res.summary["finished"] and res.summary["jobs_lost"] == 0
+    stale, successor = sim.nodes[0].leading[6].snapshot, sim.nodes[2].leading[6]
+    inherited = successor.snapshot
+    assert (stale.tick, stale.term) > (inherited.tick, inherited.term)  # the freshest agreed state ...
+    assert 1 not in {j.job_id for j in stale.jobs} and 1 in {j.job_id for j in inherited.jobs}  # ... lacks it
+    assert successor.term > stale.term and successor.tick > stale.tick and 1 in successor.state.pool
+    assert lost_jobs(sim) == []
+    sim = _seed_4729(1000)
+    res = sim.run()
+    check(res, 3)

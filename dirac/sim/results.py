@@ -5,7 +5,7 @@ from __future__ import annotations
 import bisect
 import hashlib
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 
@@ -94,24 +94,31 @@ def tick_at(sim: "FleetSim", ms: float | None) -> int:
 
 def lost_jobs(sim: "FleetSim") -> list[int]:
     """Jobs a leader took (acked or assigned) that are neither confirmed
-    done nor in the freshest agreed state of their zone held by any live
-    robot (as open, assigned or done: a lost confirmation is answered at
-    the controller's next poll)."""
-    freshest: dict[int, object] = {}
+    done nor held in their zone by a live robot: in the freshest agreed
+    snapshot any live robot has (as open, assigned or done: a lost
+    confirmation is answered at the controller's next poll), or in the
+    working state of a live leader at that round or later. A successor
+    still waiting for its first round holds what it inherited and has
+    acked since, and a stale leader's later snapshot does not hide it
+    (10,000-seed sweep seed 4729)."""
+    freshest: dict[int, Any] = {}  # zone -> its zone_snapshot_t
     for node in sim.nodes.values():
-        for z, snap in node.agent.latest.items():
+        snaps = list(node.agent.latest.items())
+        snaps += [(z, ldr.snapshot) for z, ldr in node.leading.items()
+                  if ldr.snapshot is not None and ldr.snapshot.zone == z]
+        for z, snap in snaps:
             cur = freshest.get(z)
             if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
                 freshest[z] = snap
-        for z, ldr in node.leading.items():
-            snap = ldr.snapshot
-            if snap is not None and snap.zone == z:
-                cur = freshest.get(z)
-                if cur is None or (snap.tick, snap.term) > (cur.tick, cur.term):
-                    freshest[z] = snap
     held = {j.job_id for s in freshest.values() for j in s.jobs}
-    held |= {j for s in freshest.values() for j in s.done_jobs}  # done, its confirmation still to come
-    held |= {j for node in sim.nodes.values() for ldr in node.leading.values() for j in ldr.jobs.new_jobs}
+    held |= {j for s in freshest.values() for j in s.done_jobs}
+    for node in sim.nodes.values():
+        for z, ldr in node.leading.items():
+            snap = freshest.get(z)
+            if snap is None or (ldr.tick, ldr.term) >= (snap.tick, snap.term):
+                held |= set(ldr.state.pool) | set(ldr.state.done) | set(ldr.jobs.new_jobs)
+            else:
+                held |= set(ldr.jobs.new_jobs)
     lost = []
     for j, r in sim.controller.records().items():
         taken = r.acked_ms is not None or r.assignments
