@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -26,6 +27,8 @@ from dirac.cli import build_parser, main
 from dirac.cli.sim import scenario as cli_scenario
 from dirac.controller import JobSpec
 from dirac.jobs_stream import random_jobs
+from dirac.runtime.agent import held
+from dirac.runtime.results import _node
 from dirac.sim.faults import FaultSpecError, parse_faults
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
 from dirac.sim.network import LinkModel
@@ -402,6 +405,10 @@ def test_a_job_its_zones_waiting_successor_holds_is_not_lost() -> None:
     assert 1 not in {j.job_id for j in stale.jobs} and 1 in {j.job_id for j in inherited.jobs}  # ... lacks it
     assert successor.term > stale.term and successor.tick > stale.tick and 1 in successor.state.pool
     assert lost_jobs(sim) == []
+    reports = SimpleNamespace(nodes={r: _node(held(n)) for r, n in sim.nodes.items()}, controller=sim.controller)
+    assert lost_jobs(reports) == []  # dirac launch: the same verdict from the agents' reports
+    del reports.nodes[2]
+    assert lost_jobs(reports) == [1, 2]  # robot 2 alone holds them: it leads zones 6 and 7
     sim = _seed_4729(1000)
     res = sim.run()
     check(res, 3)

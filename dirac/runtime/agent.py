@@ -117,9 +117,17 @@ def _describe(node: Node, hal) -> dict:
             "hal_fault": hal.health().fault_code, "hal_faulted": getattr(hal, "faulted", "")}
 
 
+def held(node: Node) -> dict:
+    """The zone states a node holds, as ``runtime.results`` reads them back
+    for ``lost_jobs``: its agreed snapshots, and each zone it leads with the
+    leader's working state (what it holds beyond its last snapshot)."""
+    leading = {z: (ldr.snapshot, dict(ldr.jobs.new_jobs), ldr.tick, ldr.term, sorted(ldr.state.pool), sorted(ldr.state.done))
+               for z, ldr in node.leading.items()}
+    return {"latest": dict(node.agent.latest), "leading": leading}
+
+
 def report(node: Node, rt: Runtime) -> dict:
-    leading = {z: (ldr.snapshot, dict(ldr.jobs.new_jobs)) for z, ldr in node.leading.items()}
-    return {"robot": node.robot, "latest": dict(node.agent.latest), "leading": leading, "timing": node.timing(),
+    return {"robot": node.robot, **held(node), "timing": node.timing(),
             "stats": rt.bus.stats.as_dict(), "status": rt.status()}
 
 

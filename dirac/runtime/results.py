@@ -23,8 +23,9 @@ def _load(path: Path):
 
 
 def _node(rep: dict) -> SimpleNamespace:
-    leading = {z: SimpleNamespace(snapshot=s, jobs=SimpleNamespace(new_jobs=nj))
-               for z, (s, nj) in rep["leading"].items()}
+    leading = {z: SimpleNamespace(snapshot=s, jobs=SimpleNamespace(new_jobs=nj), tick=tick, term=term,
+                                  state=SimpleNamespace(pool=pool, done=done))
+               for z, (s, nj, tick, term, pool, done) in rep["leading"].items()}
     timing = rep.get("timing", {})
     return SimpleNamespace(agent=SimpleNamespace(latest=rep["latest"]), leading=leading, timing=lambda: timing)
 
