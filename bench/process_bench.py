@@ -23,6 +23,7 @@ import json
 import math
 import os
 import pstats
+import re
 import subprocess
 import sys
 import textwrap
@@ -134,7 +135,33 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
             "hop_ms": hop, "cpu_per_round_ms": cpu_round_ms, "floor_ms": floor,
             "jobs_done": s["jobs_done"], "jobs": s["jobs_published"], "collisions": s["collisions"],
             "leader_changes": s["leader_changes"], "super_leader_changes": s["super_leader_changes"], "msg_per_robot_tick": s["messages_per_robot_per_tick"],
-            "stopped_by": s["stopped_by"], "digest": s["digest"]}
+            "stopped_by": s["stopped_by"], "digest": s["digest"],
+            "by_topic": by_topic(run.agents.values(), n * max(1, s["ticks"]))}
+
+
+def by_topic(agents, robot_ticks: int) -> dict[str, list[float]]:
+    """Topic (zone channels as ``Z*_TOPIC``) -> [sent, heard] per robot per
+    tick, from the agents' bus counters: where a robot's traffic goes."""
+    out: dict[str, list[float]] = {}
+    for a in agents:
+        for i, key in enumerate(("sent", "heard")):
+            for ch, k in a["stats"].get(key, {}).items():
+                out.setdefault(re.sub(r"^DIRAC_Z\d+_", "Z*_", ch), [0.0, 0.0])[i] += k / robot_ticks
+    return dict(sorted(out.items(), key=lambda kv: -sum(kv[1])))
+
+
+def topic_table(rows: list[dict]) -> list[str]:
+    """Per robot per tick, by topic, for the rows at the paper's step."""
+    rs = [r for r in rows if r["step_ms"] == STEP_MS and r.get("by_topic")]
+    if not rs:
+        return []
+    topics = sorted({t for r in rs for t in r["by_topic"]}, key=lambda t: -max(sum(r["by_topic"].get(t, [0, 0])) for r in rs))
+    head = "| topic | " + " | ".join(f"{r['robots']}: sent | heard" for r in rs) + " |"
+    lines = [head, "|---|" + "---:|---:|" * len(rs)]
+    for t in topics:
+        cells = " | ".join(f"{r['by_topic'].get(t, [0, 0])[0]:.2f} | {r['by_topic'].get(t, [0, 0])[1]:.2f}" for r in rs)
+        lines.append(f"| {t} | {cells} |")
+    return lines
 
 
 def fast_protocol(step_ms: float) -> dict:
@@ -244,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
           "Each zone's channels on a multicast port of their own (zone_ports=1, the launch default; "
           "`--one-port` for the fleet on one port: process-one-port.md).", "",
           f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
-          *lines, "", "## Profile: robot 0 at 30 robots (tottime)", "", "```", profile_text(), "```"]
+          *lines, "", "## Traffic per robot per tick, by topic (the agents' bus counters; start-up included)", "",
+          *topic_table(rows), "", "## Profile: robot 0 at 30 robots (tottime)", "", "```", profile_text(), "```"]
     (OUT / "process.md").write_text("\n".join(md) + "\n")
     (OUT / "process.json").write_text(json.dumps(rows, indent=1))
     plot(rows)

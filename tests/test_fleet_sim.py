@@ -383,32 +383,56 @@ SEED_4729 = ["sim", "--agents", "3", "--jobs", "3", "--seed", "4729", "--faults"
              "loss=0.137,crash=robot2@25,partition=leader=zone1@28-56,restart=robot2@48,crash-super@99,restart@100"]
 
 
-def _seed_4729(max_ticks: int) -> FleetSim:
-    args = build_parser().parse_args(SEED_4729 + ["--max-ticks", str(max_ticks)])
-    return FleetSim(cli_scenario(args, args.seed))
+def _snap(zone: int, tick: int, term: int, jobs: tuple[int, ...] = (), done: tuple[int, ...] = ()):
+    return SimpleNamespace(zone=zone, tick=tick, term=term, jobs=[SimpleNamespace(job_id=j) for j in jobs],
+                           done_jobs=list(done))
 
 
-def test_a_job_its_zones_waiting_successor_holds_is_not_lost() -> None:
-    """Sweep seed 4729: zone 6's leader (robot 2, its only holder of job 1)
-    crashes; the partitioned super-leader gives the zone to itself, with no
-    state, and its snapshots (ticks 28-30) lack the job. Robot 2 restarts, is
-    named again by the new super-leader and holds the job it inherited from
-    its own store (it acks it 'held'), still waiting for its first round
-    when the run stops at 150 ticks. That job is not lost; given time, the
-    fleet does it."""
-    sim = _seed_4729(150)
-    res = sim.run()
-    assert not res.summary["finished"] and res.summary["jobs_lost"] == 0
-    stale, successor = sim.nodes[0].leading[6].snapshot, sim.nodes[2].leading[6]
-    inherited = successor.snapshot
-    assert (stale.tick, stale.term) > (inherited.tick, inherited.term)  # the freshest agreed state ...
-    assert 1 not in {j.job_id for j in stale.jobs} and 1 in {j.job_id for j in inherited.jobs}  # ... lacks it
-    assert successor.term > stale.term and successor.tick > stale.tick and 1 in successor.state.pool
-    assert lost_jobs(sim) == []
-    reports = SimpleNamespace(nodes={r: _node(held(n)) for r, n in sim.nodes.items()}, controller=sim.controller)
-    assert lost_jobs(reports) == []  # dirac launch: the same verdict from the agents' reports
-    del reports.nodes[2]
-    assert lost_jobs(reports) == [1, 2]  # robot 2 alone holds them: it leads zones 6 and 7
-    sim = _seed_4729(1000)
-    res = sim.run()
-    check(res, 3)
+def _leader(snap, tick: int, term: int, pool: tuple[int, ...] = (), new: tuple[int, ...] = ()):
+    return SimpleNamespace(snapshot=snap, tick=tick, term=term, state=SimpleNamespace(pool=dict.fromkeys(pool), done={}),
+                           jobs=SimpleNamespace(new_jobs=dict.fromkeys(new)))
+
+
+def _taken(*jobs: int) -> SimpleNamespace:
+    rec = SimpleNamespace(acked_ms=1.0, assignments=(), done=None, refused=None)
+    return SimpleNamespace(records=lambda: {j: rec for j in jobs})
+
+
+def test_lost_jobs_counts_what_a_live_successor_holds() -> None:
+    """Sweep seed 4729 (at 9775097): zone 6's leader, its only holder of job
+    1, crashed; the partitioned super-leader gave the zone to itself, with
+    no state, and its snapshots (ticks 28-30) lacked the job. The leader
+    restarted, was named again by the new super-leader with the job in its
+    store and acked it 'held', still waiting for its first round at the
+    end. A live leader's working state at the freshest round or later holds
+    its jobs; an older leader's does not."""
+    inherited = _snap(6, 25, 10, jobs=(1,))
+    stale = SimpleNamespace(agent=SimpleNamespace(latest={}),
+                            leading={6: _leader(_snap(6, 28, 20), 30, 20)})
+    successor = SimpleNamespace(agent=SimpleNamespace(latest={6: inherited}),
+                                leading={6: _leader(inherited, 177, 30, pool=(1,))})
+    assert lost_jobs(SimpleNamespace(nodes={0: stale, 2: successor}, controller=_taken(1))) == []
+    assert lost_jobs(SimpleNamespace(nodes={0: stale}, controller=_taken(1))) == [1]
+    behind = SimpleNamespace(agent=SimpleNamespace(latest={}), leading={6: _leader(inherited, 26, 30, pool=(1,))})
+    assert lost_jobs(SimpleNamespace(nodes={0: stale, 2: behind}, controller=_taken(1))) == [1]  # older than tick 28
+    waiting = SimpleNamespace(agent=SimpleNamespace(latest={}), leading={6: _leader(None, 26, 30, new=(1,))})
+    assert lost_jobs(SimpleNamespace(nodes={0: stale, 2: waiting}, controller=_taken(1))) == []  # heard, not yet decided
+
+
+def test_seed_4729_finishes_and_a_launch_reports_what_the_simulator_holds() -> None:
+    """The seed finishes given time; and lost_jobs reads a launch's agent
+    reports (runtime.agent.held) as it reads the simulator's nodes: the same
+    verdict with any one robot left out."""
+    args = build_parser().parse_args(SEED_4729 + ["--max-ticks", "150"])
+    sim = FleetSim(cli_scenario(args, args.seed))
+    sim.run()
+    reports = {r: _node(held(n)) for r, n in sim.nodes.items()}
+    verdicts = []
+    for left_out in [None, *sorted(sim.nodes)]:
+        nodes = {r: n for r, n in sim.nodes.items() if r != left_out}
+        want = lost_jobs(SimpleNamespace(nodes=nodes, controller=sim.controller))
+        assert lost_jobs(SimpleNamespace(nodes={r: reports[r] for r in nodes}, controller=sim.controller)) == want
+        verdicts.append(want)
+    assert verdicts[0] == [] and any(verdicts[1:]), verdicts  # a robot alone holds some job: the check can fail
+    args = build_parser().parse_args(SEED_4729 + ["--max-ticks", "1000"])
+    check(FleetSim(cli_scenario(args, args.seed)).run(), 3)

@@ -6,7 +6,7 @@ from dirac.protocol import snapshot as snap
 from dirac.protocol.agent_state import to_message
 from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.io import Publish
-from dirac.protocol.leader import COLLECT, EXECUTE, RECOVER, WAIT, ZoneLeader
+from dirac.protocol.leader import COLLECT, DONE_ANSWER, DONE_FIRST, DONE_RESENT, EXECUTE, RECOVER, WAIT, ZoneLeader
 from dirac.protocol.wire import decode
 from dirac.planning.state import RobotState
 from dirac.world.grid import Grid
@@ -195,10 +195,46 @@ def test_waits_for_neighbours_before_the_next_round():
     assert ldr.phase == COLLECT and ldr.tick == 0
     sn, out = run_round(ldr, 310.0, [state(1, 9, 0)])
     assert ldr.phase == WAIT  # until zone 1 finishes round 0
+    (again,) = msgs(ldr.on_timer(ldr.resend_at), "ROUND_DONE")  # re-sent while it waits, as a re-send
+    assert (again.tick, list(again.waiting), again.resent) == (0, [1], DONE_RESENT)
     d = m.round_done_t()
     d.zone, d.leader_id, d.term, d.tick = 1, 9, 3, 0
     ldr.handle("ROUND_DONE", d, 400.0)
     assert ldr.phase == COLLECT and ldr.tick == 1
+
+
+def round_done(zone, tick, waiting=(), resent=DONE_FIRST):
+    d = m.round_done_t()
+    d.zone, d.leader_id, d.term, d.tick = zone, 9, 3, tick
+    d.waiting, d.n_waiting, d.resent = list(waiting), len(waiting), resent
+    return d
+
+
+def test_a_round_done_is_answered_only_where_ours_was_lost():
+    """Zone 0 finished round 0 and waits for zone 1; its done went out as
+    the round completed (waiting: [1]). Zone 1's
+    first done lists zone 0 and comes a moment after: they crossed, ours is
+    in flight; no answer. A re-send that lists zone 0, or a first done long
+    after ours, means ours was lost: answered, as an answer, at most every
+    4 retransmit_ms. A done that lists other zones only gets none."""
+    ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM), 1: (9, 3)}, None, -1, 0.0, lambda: 0)
+    ldr.on_timer(0.0)
+    ldr.on_timer(2 * CFG.state_timeout_ms)
+    ldr.on_lease(lease(300), 300.0)
+    sn, out = run_round(ldr, 310.0, [state(1, 9, 0)], pace=False)
+    (first,) = msgs(out, "ROUND_DONE")
+    assert (first.tick, list(first.waiting), first.resent) == (0, [1], DONE_FIRST) and ldr.phase == WAIT
+    t = ldr.done_at
+    assert msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[0]), t + 1), "ROUND_DONE") == []  # crossed
+    assert ldr.nbr_done[1] == 0 and ldr.phase == WAIT  # (paced: round 1 opens round_ms after round 0)
+    resent = round_done(1, 0, waiting=[0], resent=DONE_RESENT)
+    (answer,) = msgs(ldr.handle("ROUND_DONE", resent, t + 2), "ROUND_DONE")
+    assert (answer.tick, list(answer.waiting), answer.resent) == (0, [], DONE_ANSWER)
+    assert msgs(ldr.handle("ROUND_DONE", resent, t + 3), "ROUND_DONE") == []  # answered just now
+    later = t + 2 + 4 * CFG.retransmit_ms
+    assert msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[2], resent=DONE_RESENT), later), "ROUND_DONE") == []
+    (answer,) = msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[0]), later), "ROUND_DONE")  # long after ours
+    assert answer.resent == DONE_ANSWER
 
 
 @pytest.mark.parametrize("vacant, opens", [({1}, True), (set(), False)])

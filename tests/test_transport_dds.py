@@ -174,6 +174,7 @@ def test_every_message_type_exact_in_one_process(pair):
     got = collect(b, len(traffic))
     assert by_channel(got) == by_channel(traffic)
     assert a.stats.published == len(traffic) and b.stats.received == len(traffic)
+    assert a.stats.sent == b.stats.heard == {ch: len(d) for ch, d in by_channel(traffic).items()}
     assert not a.stats.dropped and not b.stats.dropped
     assert a.receive() == []  # a subscribed to nothing
 

@@ -38,6 +38,9 @@ def test_memq_round_trip_exact_channels():
     bus.publish("DIRAC_Z4_GLOBAL_TICK", tick(4))
     assert bus.receive(0.05) == []
     assert bus.stats.published == 4 and bus.stats.received == 1
+    assert bus.stats.sent == {"DIRAC_Z4_GLOBAL_TICK": 2, "DIRAC_Z4_GLOBAL_TICKX": 1, "DIRAC_Z40_GLOBAL_TICK": 1}
+    assert bus.stats.heard == {"DIRAC_Z4_GLOBAL_TICK": 1}
+    assert bus.stats.as_dict()["heard"] == {"DIRAC_Z4_GLOBAL_TICK": 1}
     bus.close()
     bus.close()
 

@@ -33,6 +33,9 @@ from .zone_jobs import ZoneJobs
 from .zone_state import ZoneState
 from .wire import zone_channel
 
+# round_done_t.resent: why a copy of a round's done was sent
+DONE_FIRST, DONE_RESENT, DONE_ANSWER = 0, 1, 2
+
 
 
 class ZoneLeader(Recovery, Membership):
@@ -64,6 +67,7 @@ class ZoneLeader(Recovery, Membership):
         self.lease_until = lease_until
         self.nbr_done: dict[int, int] = {}
         self.answered: dict[int, float] = {}  # neighbour -> when we last re-sent it our round done
+        self.done_at = -1e18  # when our latest round done first went out
         self.absent: dict[int, int] = {}
         self.last_heard: dict[int, float] = {}  # robot -> when its state or ack last came
         self.last_cell: dict[int, Cell] = {}  # robot -> the cell its latest state gave
@@ -142,11 +146,24 @@ class ZoneLeader(Recovery, Membership):
         t.n_members = len(t.members)
         return t
 
-    def _round_done(self, tick: int | None = None) -> m.round_done_t:
+    def _round_done(self, tick: int | None = None, resent: int = DONE_FIRST) -> m.round_done_t:
         d = m.round_done_t()
         d.zone, d.leader_id, d.term = self.zone, self.me, self.term
         d.tick = self.tick if tick is None else tick
+        d.waiting = self._waiting_for(d.tick)
+        d.n_waiting = len(d.waiting)
+        d.resent = resent
         return d
+
+    def _done_first(self, now: float) -> list[Output]:
+        """Our round is complete (or a new leader took the zone): done, to the neighbours."""
+        self.done_at = now
+        return [publish(self._ch("ROUND_DONE"), self._round_done())]
+
+    def _waiting_for(self, tick: int) -> list[int]:
+        """The neighbours (not declared vacant) not heard done with ``tick``."""
+        return [n for n in self.layout.neighbours(self.zone)
+                if n not in self.vacant and self.nbr_done.get(n, -1) < tick]
 
     def _decide(self, now: float) -> list[Output]:
         z, k = self.state, self.tick
@@ -203,7 +220,7 @@ class ZoneLeader(Recovery, Membership):
         # a wait of a round or two is the one clock at work (neighbours a round
         # behind), and a roll call then has every member ack again for nothing
         self.next_roll_call = now + self.cfg.confidence_ms / 4
-        out = [publish(self._ch("ROUND_DONE"), self._round_done())] + self.jobs.committed(z)
+        out = self._done_first(now) + self.jobs.committed(z)
         if self.tick > 0 and self.tick % self.cfg.balance_ticks == 0:  # an epoch: balanced on
             self.epoch_counts = epoch_counts(self)
             out.append(publish("DIRAC_ZONE_SUMMARY", zone_summary(self, now, False)))
@@ -224,9 +241,8 @@ class ZoneLeader(Recovery, Membership):
         # every neighbour not declared vacant must have finished this round: one
         # we know nothing of (a leader newly named, that missed an assignment)
         # may be running, and running ahead of it would break the one clock
-        for n in self.layout.neighbours(self.zone):
-            if n not in self.vacant and self.nbr_done.get(n, -1) < self.tick:
-                return []
+        if self._waiting_for(self.tick):
+            return []
         return self._open(now)
 
     def forget(self, zone: int) -> None:
@@ -243,11 +259,15 @@ class ZoneLeader(Recovery, Membership):
                 return []
             self.nbr_done[msg.zone] = max(self.nbr_done.get(msg.zone, -1), msg.tick)
             out = self._try_open(now)
-            done = self.tick - 1 if self.phase in (COLLECT, EXECUTE) else -1
-            if msg.tick <= done and now >= self.answered.get(msg.zone, -1e18) + 4 * self.cfg.retransmit_ms:
-                # it waits (it re-sends) for a round we finished: our done was lost
+            done = self.tick - 1 if self.phase in (COLLECT, EXECUTE) else self.tick if self.phase == WAIT else -1
+            # it waits for a round we finished (it lists us): our done was lost,
+            # unless the two crossed: a done sent as its round completed, while
+            # ours, sent a moment before, was still in flight
+            crossed = msg.resent != DONE_RESENT and now < self.done_at + 2 * self.cfg.retransmit_ms
+            if (self.zone in msg.waiting and msg.tick <= done and not crossed
+                    and now >= self.answered.get(msg.zone, -1e18) + 4 * self.cfg.retransmit_ms):
                 self.answered[msg.zone] = now
-                out.append(publish(self._ch("ROUND_DONE"), self._round_done(done)))
+                out.append(publish(self._ch("ROUND_DONE"), self._round_done(done, DONE_ANSWER)))
             return out
         if getattr(msg, "zone", self.zone) != self.zone:
             return []
@@ -342,7 +362,7 @@ class ZoneLeader(Recovery, Membership):
         elif self.phase == WAIT:
             out += self._try_open(now)
             if self.phase == WAIT and now >= self.resend_at:  # neighbours may have missed it
-                out.append(publish(self._ch("ROUND_DONE"), self._round_done()))
+                out.append(publish(self._ch("ROUND_DONE"), self._round_done(resent=DONE_RESENT)))
                 self.resend_at = now + self._gap(2 * self.cfg.retransmit_ms)
             if self.phase == WAIT and now >= self.next_roll_call:
                 # a long wait (a dead neighbour, no lease): members answer the

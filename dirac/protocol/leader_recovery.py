@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import dirac_msgs as m
 
-from .io import Output, publish
+from .io import Output
 from .leader_members import RECOVER, WAIT
 from .zone_state import ZoneState
 
@@ -89,7 +89,7 @@ class Recovery:
         self.tick = top
         self.phase = WAIT
         self._seat_joiners()
-        return [publish(self._ch("ROUND_DONE"), self._round_done())]
+        return self._done_first(now)
 
     def raise_floor(self: ZoneLeader, floor: int, now: float) -> list[Output]:
         """The super-leader named us again, with a later floor (it has heard
@@ -107,7 +107,7 @@ class Recovery:
         if floor < self.tick:
             return []
         self.tick, self.phase = floor, WAIT
-        return [publish(self._ch("ROUND_DONE"), self._round_done())] + self._try_open(now)
+        return self._done_first(now) + self._try_open(now)
 
     def retire(self: ZoneLeader, at: int) -> None:
         """Renamed while alive: lead the rounds before ``at``, then hand over."""

@@ -34,10 +34,20 @@ class TransportStats:
     received: int = 0
     dropped: Counter = field(default_factory=Counter)  # reason -> count
     bytes_published: int = 0  # payload bytes (backends that count them)
+    sent: Counter = field(default_factory=Counter)  # channel -> published
+    heard: Counter = field(default_factory=Counter)  # channel -> received (handed to the caller)
+
+    def count(self, out: list[Received]) -> list[Received]:
+        """``out`` handed to the caller: counted, in all and by channel."""
+        self.received += len(out)
+        for r in out:
+            self.heard[r.channel] += 1
+        return out
 
     def as_dict(self) -> dict:
         return {"published": self.published, "received": self.received, "dropped": dict(sorted(self.dropped.items())),
-                "bytes_published": self.bytes_published}
+                "bytes_published": self.bytes_published,
+                "sent": dict(sorted(self.sent.items())), "heard": dict(sorted(self.heard.items()))}
 
 
 class Transport(ABC):

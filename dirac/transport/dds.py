@@ -198,6 +198,7 @@ class DdsTransport(Transport):
             self._drop("publish_error")
             return
         self.stats.published += 1
+        self.stats.sent[channel] += 1
 
     def advertise(self, channel: str) -> None:
         """Create the channel's writer now, so that discovery is done by the first publish."""
@@ -273,8 +274,7 @@ class DdsTransport(Transport):
         with self._lock:
             got = [m for m in self._queue if m.channel in self._readers]
             self._queue.clear()
-        self.stats.received += len(got)
-        return got
+        return self.stats.count(got)
 
     def _pump(self) -> None:
         while not self._closed:

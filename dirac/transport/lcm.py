@@ -120,6 +120,7 @@ class LcmTransport(Transport):
             return
         self.stats.published += 1
         self.stats.bytes_published += len(data)
+        self.stats.sent[channel] += 1
 
     # ----------------------------------------------------------- subscriptions
     def subscribe(self, channel: str) -> None:
@@ -165,8 +166,7 @@ class LcmTransport(Transport):
                 break
             wait = max(0.0, deadline - time.monotonic())
         out, self.inbox = self.inbox, []
-        self.stats.received += len(out)
-        return out
+        return self.stats.count(out)
 
     def _readable(self, timeout_s: float) -> bool:
         try:
