@@ -56,9 +56,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 # can wait its turn for a second, and with the simulator's 800 ms the fleet
 # changed super-leader 18 times in 120 s (0/200 jobs done; with these, and
 # re-sends backing off up to 4x, none, and 117/200).
+# Heartbeats (and with them the re-announcements of every zone's leader, each
+# fifth beat, to every robot) every 250 ms: at 30 robots they were 5.9 of the
+# 22 messages a robot heard per tick, now 2.7; the same digest as dirac sim.
 PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0,
                     "retransmit_ms": 60.0, "resend_backoff": 16,
-                    "confidence_ms": 2000.0, "election_ms": 3000.0, "leader_timeout_ms": 3000.0}
+                    "confidence_ms": 2000.0, "election_ms": 3000.0, "leader_timeout_ms": 3000.0,
+                    "heartbeat_ms": 250.0}
 
 
 def spec_of(args: argparse.Namespace) -> Spec:
