@@ -63,13 +63,19 @@ PROCESS_TIMEOUTS = {"state_timeout_ms": 1000.0, "exec_timeout_ms": 4000.0,
                     "retransmit_ms": 60.0, "resend_backoff": 16,
                     "confidence_ms": 2000.0, "election_ms": 3000.0, "leader_timeout_ms": 3000.0,
                     "heartbeat_ms": 250.0}
+# The controller polls every job a leader holds (a lost confirmation is
+# answered, a new leader verifies what it inherited: zone_jobs.VERIFY_ROUNDS
+# rounds) every 1.5 s rather than 0.5 s: like heartbeats, polls come by the
+# clock, so the slower the rounds the more of them per round (at 30 robots
+# 0.88 of what a robot hears per tick; more at 100, with 200 jobs).
+PROCESS_CONTROLLER = {"poll_ms": 1500.0}
 
 
 def spec_of(args: argparse.Namespace) -> Spec:
     sc = sim.scenario(args, args.seed)
     return Spec(map=args.map, zones=args.zones, overlap=args.overlap, starts=list(sc.starts), jobs=list(sc.jobs),
                 seed=args.seed, step_ms=sc.step_ms, balance=sc.balance, max_ticks=sc.max_ticks,
-                protocol=dict(PROCESS_TIMEOUTS)).resolve()
+                protocol=dict(PROCESS_TIMEOUTS), controller=dict(PROCESS_CONTROLLER)).resolve()
 
 
 def launch(args: argparse.Namespace, progress=None) -> dict:

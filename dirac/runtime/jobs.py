@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     spec = load_spec(args.scenario) if args.scenario else seeded_spec(args)
     run_dir = Path(args.run_dir)
-    ctl = JobController(spec.grid, spec.jobs, step_ms=spec.step_ms, layout=spec.layout)
+    ctl = JobController(spec.grid, spec.jobs, step_ms=spec.step_ms, layout=spec.layout, **spec.controller)
     bus = open_transport(bus_url(args.transport, args.lcm_url))
     for ch in SUBSCRIBED:
         bus.subscribe(ch)

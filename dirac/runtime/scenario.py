@@ -31,6 +31,7 @@ class Spec:
     balance: bool = True
     max_ticks: int = 2000
     protocol: dict = field(default_factory=dict)  # ProtocolConfig overrides
+    controller: dict = field(default_factory=dict)  # JobController overrides (retransmit_ms, poll_ms)
     planner: dict = field(default_factory=dict)  # PlannerConfig.lifelong overrides
     frame: dict = field(default_factory=dict)  # grid cell <-> metres (hal.frame.CellFrame.from_config)
     hals: list[str] = field(default_factory=list)  # each robot's link: "sim" | "can" | "mavlink" (empty: all sim)
