@@ -101,6 +101,14 @@ def summarise(rows: list[dict[str, Any]], wall: float) -> tuple[list[list[Any]],
     return table, kinds
 
 
+def compact(meta: dict, table: list, kinds: Counter, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """sweep.json: every failing seed in full (faults, replay, the longer
+    run), the others as [seed, ticks] (10,000 full rows were 3 MB)."""
+    failing = [r for r in rows if r["violations"] or not r["finished"]]
+    return {"meta": meta, "table": table, "violations_by_kind": dict(kinds), "failing": failing,
+            "finished": [[r["seed"], r["ticks"]] for r in rows if not (r["violations"] or not r["finished"])]}
+
+
 def write_png(path: Path, rows: list[dict[str, Any]]) -> None:
     import matplotlib
 
@@ -145,7 +153,7 @@ def main(argv_: Sequence[str] | None = None) -> int:
         f"{'' if 'long' not in r else (' (finishes at tick %d given 1,000)' % r['long']['ticks'] if r['long']['finished'] else ' (stuck at 1,000 ticks)')}"
         f": `{r['replay']}`" for r in failing]
     write_text(OUT / "sweep.md", "\n".join(md) + "\n")
-    write_json(OUT / "sweep.json", {"meta": meta, "table": table, "violations_by_kind": dict(kinds), "rows": rows})
+    write_json(OUT / "sweep.json", compact(meta, table, kinds, rows))
     write_png(OUT / "sweep.png", rows)
     print(markdown_table(["", "count", "target"], table))
     for r in failing:
