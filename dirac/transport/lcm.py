@@ -176,17 +176,20 @@ class LcmTransport(Transport):
         return bool(r)
 
     def _drain(self, limit: int = 4096) -> None:
-        """Handle every datagram already there (bounded: a flood cannot starve the caller)."""
-        for lc in list(self.lcs.values()):
-            for _ in range(limit):
+        """Handle every datagram already there (bounded: a flood cannot
+        starve the caller): one epoll_wait over every instance per message
+        handled (a select per instance and message cost 5 system calls each)."""
+        by_fd = {lc.fileno(): lc for lc in self.lcs.values()}
+        for _ in range(limit):
+            try:
+                ready = self._poll.poll(0)
+            except (OSError, ValueError):
+                return
+            if not ready:
+                return
+            for fd, _ in ready:
                 try:
-                    r, _, _ = select.select([lc.fileno()], [], [], 0.0)
-                except (OSError, ValueError):
-                    break
-                if not r:
-                    break
-                try:
-                    lc.handle_timeout(0)
+                    by_fd[fd].handle_timeout(0)
                 except Exception:
                     self.stats.dropped["receive_error"] += 1
 
