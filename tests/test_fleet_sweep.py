@@ -49,7 +49,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (17 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (16 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -62,26 +62,26 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # time on average against 13.44 s, 72.3 ticks against 72.4 (median 64
 # against 66), and 18 of them 150 ticks or more against 10. A round's done
 # now answered only where the sender lists the zone as not heard and not as
-# their two dones cross: 14.06 s, 72.6 ticks (median 65), 17 seeds.
+# their two dones cross, and a leader named after a vacancy starts past the
+# vacancy's floor: 13.94 s, 71.6 ticks (median 65), 16 seeds.
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    4: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 160
-    15: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 150: its last job on the last tick, after the run stops
-    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 181
-    79: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 159
-    167: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 165
-    184: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 201
-    198: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 187
-    249: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 156
-    275: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 156
-    281: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 150: its last job on the last tick, after the run stops
-    375: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 157
-    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 167
-    406: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 185
-    425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
-    478: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 172
-    483: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 160
-    497: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 179
+    15: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 155
+    30: 'unfinished: 2/3 jobs done in 152 ticks',  # done at 197
+    166: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 168
+    184: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 198
+    193: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 151
+    198: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 194
+    201: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 161
+    207: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 173
+    249: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 195
+    319: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 159
+    354: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 181
+    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 200
+    425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 155
+    455: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 154
+    472: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 214
+    478: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 172
 }
 
 

@@ -212,11 +212,13 @@ def round_done(zone, tick, waiting=(), resent=DONE_FIRST):
 
 def test_a_round_done_is_answered_only_where_ours_was_lost():
     """Zone 0 finished round 0 and waits for zone 1; its done went out as
-    the round completed (waiting: [1]). Zone 1's
-    first done lists zone 0 and comes a moment after: they crossed, ours is
-    in flight; no answer. A re-send that lists zone 0, or a first done long
-    after ours, means ours was lost: answered, as an answer, at most every
-    4 retransmit_ms. A done that lists other zones only gets none."""
+    the round completed (waiting: [1]). Zone 1's first done lists zone 0
+    and comes a moment after: they crossed, ours is in flight; no answer.
+    Once zone 0 runs round 1, a re-send of zone 1's done that lists zone 0,
+    or a first done long after ours, means ours was lost: answered, as an
+    answer, at most every 4 retransmit_ms. A done that lists other zones
+    only gets none; nor does anything while zone 0 waits itself (its own
+    re-sends answer then)."""
     ldr = ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM), 1: (9, 3)}, None, -1, 0.0, lambda: 0)
     ldr.on_timer(0.0)
     ldr.on_timer(2 * CFG.state_timeout_ms)
@@ -225,13 +227,17 @@ def test_a_round_done_is_answered_only_where_ours_was_lost():
     (first,) = msgs(out, "ROUND_DONE")
     assert (first.tick, list(first.waiting), first.resent) == (0, [1], DONE_FIRST) and ldr.phase == WAIT
     t = ldr.done_at
-    assert msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[0]), t + 1), "ROUND_DONE") == []  # crossed
-    assert ldr.nbr_done[1] == 0 and ldr.phase == WAIT  # (paced: round 1 opens round_ms after round 0)
     resent = round_done(1, 0, waiting=[0], resent=DONE_RESENT)
-    (answer,) = msgs(ldr.handle("ROUND_DONE", resent, t + 2), "ROUND_DONE")
+    assert msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[0]), t + 1), "ROUND_DONE") == []  # crossed
+    assert msgs(ldr.handle("ROUND_DONE", resent, t + 2), "ROUND_DONE") == []  # we wait ourselves
+    assert ldr.nbr_done[1] == 0 and ldr.phase == WAIT  # (paced: round 1 opens round_ms after round 0)
+    ldr.on_timer(ldr.opened_at + CFG.round_ms)
+    assert ldr.phase == COLLECT and ldr.tick == 1
+    t = ldr.opened_at
+    (answer,) = msgs(ldr.handle("ROUND_DONE", resent, t + 1), "ROUND_DONE")
     assert (answer.tick, list(answer.waiting), answer.resent) == (0, [], DONE_ANSWER)
-    assert msgs(ldr.handle("ROUND_DONE", resent, t + 3), "ROUND_DONE") == []  # answered just now
-    later = t + 2 + 4 * CFG.retransmit_ms
+    assert msgs(ldr.handle("ROUND_DONE", resent, t + 2), "ROUND_DONE") == []  # answered just now
+    later = t + 1 + 4 * CFG.retransmit_ms
     assert msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[2], resent=DONE_RESENT), later), "ROUND_DONE") == []
     (answer,) = msgs(ldr.handle("ROUND_DONE", round_done(1, 0, waiting=[0]), later), "ROUND_DONE")  # long after ours
     assert answer.resent == DONE_ANSWER

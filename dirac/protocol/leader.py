@@ -259,7 +259,9 @@ class ZoneLeader(Recovery, Membership):
                 return []
             self.nbr_done[msg.zone] = max(self.nbr_done.get(msg.zone, -1), msg.tick)
             out = self._try_open(now)
-            done = self.tick - 1 if self.phase in (COLLECT, EXECUTE) else self.tick if self.phase == WAIT else -1
+            # (in WAIT our own re-sends answer: answering there too exposed
+            # floors too low after failovers, sweep seeds 766 and 3650)
+            done = self.tick - 1 if self.phase in (COLLECT, EXECUTE) else -1
             # it waits for a round we finished (it lists us): our done was lost,
             # unless the two crossed: a done sent as its round completed, while
             # ours, sent a moment before, was still in flight
