@@ -274,6 +274,22 @@ def test_the_successor_of_a_silent_leader_starts_a_lease_past_its_last_round():
     assert a.leader_id != 7 and a.tick == 45 + LEASE_ROUNDS
 
 
+def test_a_leader_named_after_a_vacancy_starts_past_the_vacancys_floor():
+    """A silent leader's zone, with nobody to name, is made vacant past the
+    rounds that leader could run under its lease; the leader named for the
+    zone later starts there too, not one past the round last heard (sweep
+    seed 766: vacant at floor 70, then a leader at 64, and round 65 run
+    twice)."""
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    sl.leaders[4] = (7, 99)
+    sl.last_tick[4] = 63
+    sl.past[4] = LEASE_ROUNDS  # (as _elect sets it for a silent leader)
+    vacancy = decode(*(lambda o: (o.channel, o.data))(sl._name(4, VACANT, 1000.0)))
+    assert vacancy.leader_id == VACANT and vacancy.tick == 63 + LEASE_ROUNDS
+    sl.past[4] = 1  # (a vacant zone's successor: no leader of its own to have run rounds)
+    assert sl._assignment(4, 3, 100).tick == 63 + LEASE_ROUNDS
+
+
 def test_a_floorless_recovering_leader_teaches_no_round_of_its_zone():
     """Named after a failover knowing nothing, a leader reports round -1
     until it has a floor: the zone stays unknown, and the floor it is
