@@ -37,7 +37,6 @@ from .wire import zone_channel
 DONE_FIRST, DONE_RESENT, DONE_ANSWER = 0, 1, 2
 
 
-
 class ZoneLeader(Recovery, Membership):
     """Leader of one zone for one term."""
 

@@ -231,8 +231,8 @@ class SuperLeader(Epochs):
             own += self.past.get(zone, 1)  # its old leader's: it may have run more (the leader itself knows)
         # never below an earlier naming's floor: one that made the zone vacant
         # started it past the rounds its silent leader could run under its
-        # lease; the leader named after the vacancy must too (sweep seeds 766,
-        # 3650: a vacancy at floor 70, then a leader at 64, and round 65 twice)
+        # lease; the leader named after the vacancy must too (sweep seed 766:
+        # a vacancy at floor 70, then a leader at 64, and round 65 run twice)
         a.tick = max([-1 if own is None else own, *nbrs, self.floors.get(zone, -1)])
         o = self.outgoing.get(zone)
         a.handover_tick = -1
