@@ -155,7 +155,9 @@ def topic_table(rows: list[dict]) -> list[str]:
     rs = [r for r in rows if r["step_ms"] == STEP_MS and r.get("by_topic")]
     if not rs:
         return []
-    topics = sorted({t for r in rs for t in r["by_topic"]}, key=lambda t: -max(sum(r["by_topic"].get(t, [0, 0])) for r in rs))
+    def weight(t: str) -> float:
+        return -max(sum(r["by_topic"].get(t, [0, 0])) for r in rs)
+    topics = sorted({t for r in rs for t in r["by_topic"]}, key=weight)
     head = "| topic | " + " | ".join(f"{r['robots']}: sent | heard" for r in rs) + " |"
     lines = [head, "|---|" + "---:|---:|" * len(rs)]
     for t in topics:
