@@ -13,7 +13,8 @@ waits for: with the paper's 100 ms step, 10 ticks/s is the ceiling itself.
 So two more rows give the robots a 20 ms step (and pace idle rounds as
 fast): what the protocol costs when the robots are not the limit. Writes
 bench/out/process.{json,md,png}, and a profile of robot 0 at 30 robots in
-CPU time (bench/out/process-robot0.prof, its top in process.md).
+CPU time, from a run of its own (bench/out/process-robot0.prof, its top in
+process.md).
 """
 
 from __future__ import annotations
@@ -255,10 +256,12 @@ def main(argv: list[str] | None = None) -> int:
     for n, step in plan:
         t0 = time.perf_counter()
         limit = max(args.time_limit, 1.2 * n)  # 100 processes take ~40 s of the 2 cores to start
-        rows.append(row(n, limit, cores, profile=(n == 30 and step == STEP_MS and not args.one_port), step_ms=step,
-                        lcm_url=ONE_PORT_URL if args.one_port else None))
+        rows.append(row(n, limit, cores, profile=False, step_ms=step, lcm_url=ONE_PORT_URL if args.one_port else None))
         print(f"process_bench: {n} robots, {step:g} ms step, done in {time.perf_counter() - t0:.0f} s: {rows[-1]}",
               file=sys.stderr)
+    # the profile in a run of its own: the table is not measured with a
+    # super-leader under cProfile (its figures are printed beside the profile)
+    profiled = None if args.one_port or 30 not in counts else row(30, max(args.time_limit, 36.0), cores, profile=True)
     lines = table(rows)
     print("\n".join(lines))
     load = open("/proc/loadavg").read().split()[:3]
@@ -274,7 +277,11 @@ def main(argv: list[str] | None = None) -> int:
           "`--one-port` for the fleet on one port: process-one-port.md).", "",
           f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
           *lines, "", "## Traffic per robot per tick, by topic (the agents' bus counters; start-up included)", "",
-          *topic_table(rows), "", "## Profile: robot 0 at 30 robots (tottime)", "", "```", profile_text(), "```"]
+          *topic_table(rows), "", "## Profile: robot 0 at 30 robots (tottime)", "",
+          "A run of its own, not in the table"
+          + (f": {profiled['ticks_per_s']:.2f} ticks/s, p50 {profiled['p50_ms']:.0f} ms, p99 {profiled['p99_ms']:.0f} ms"
+             " with the super-leader under cProfile." if profiled and profiled["ticks_per_s"] else "."),
+          "", "```", profile_text(), "```"]
     (OUT / "process.md").write_text("\n".join(md) + "\n")
     (OUT / "process.json").write_text(json.dumps(rows, indent=1))
     plot(rows)
