@@ -121,8 +121,8 @@ def held(node: Node) -> dict:
     """The zone states a node holds, as ``runtime.results`` reads them back
     for ``lost_jobs``: its agreed snapshots, and each zone it leads with the
     leader's working state (what it holds beyond its last snapshot)."""
-    leading = {z: (ldr.snapshot, dict(ldr.jobs.new_jobs), ldr.tick, ldr.term,
-                   sorted(ldr.state.pool), sorted(ldr.state.done))
+    leading = {z: {"snapshot": ldr.snapshot, "new_jobs": dict(ldr.jobs.new_jobs), "tick": ldr.tick,
+                   "term": ldr.term, "pool": sorted(ldr.state.pool), "done": sorted(ldr.state.done)}
                for z, ldr in node.leading.items()}
     return {"latest": dict(node.agent.latest), "leading": leading}
 

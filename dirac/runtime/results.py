@@ -23,9 +23,9 @@ def _load(path: Path):
 
 
 def _node(rep: dict) -> SimpleNamespace:
-    leading = {z: SimpleNamespace(snapshot=s, jobs=SimpleNamespace(new_jobs=nj), tick=tick, term=term,
-                                  state=SimpleNamespace(pool=pool, done=done))
-               for z, (s, nj, tick, term, pool, done) in rep["leading"].items()}
+    leading = {z: SimpleNamespace(snapshot=d["snapshot"], jobs=SimpleNamespace(new_jobs=d["new_jobs"]),
+                                  tick=d["tick"], term=d["term"], state=SimpleNamespace(pool=d["pool"], done=d["done"]))
+               for z, d in rep["leading"].items()}
     timing = rep.get("timing", {})
     return SimpleNamespace(agent=SimpleNamespace(latest=rep["latest"]), leading=leading, timing=lambda: timing)
 

@@ -86,6 +86,7 @@ class LcmTransport(Transport):
         self.zoned = zone_port_urls(url)
         self._poll = select.epoll()
         self.lcs: dict[int, object] = {}  # zone (-1: global) -> its LCM instance
+        self.by_fd: dict[int, object] = {}  # an instance's fileno -> the instance (what epoll reports)
         self.lc = self._instance(-1)
         self.subs: dict[str, object] = {}
         self.inbox: list[Received] = []
@@ -101,6 +102,7 @@ class LcmTransport(Transport):
             except Exception as e:  # lcm raises RuntimeError / IOError with no detail
                 raise TransportError(f"cannot open LCM {url!r}: {e}") from e
             self.lcs[zone] = lc
+            self.by_fd[lc.fileno()] = lc
             if self.replay is False and self.url.partition("://")[0] != "file":
                 self._poll.register(lc.fileno(), select.EPOLLIN)
         return lc
@@ -179,7 +181,7 @@ class LcmTransport(Transport):
         """Handle every datagram already there (bounded: a flood cannot
         starve the caller): one epoll_wait over every instance per message
         handled (a select per instance and message cost 5 system calls each)."""
-        by_fd = {lc.fileno(): lc for lc in self.lcs.values()}
+        by_fd = self.by_fd
         for _ in range(limit):
             try:
                 ready = self._poll.poll(0)
@@ -209,4 +211,4 @@ class LcmTransport(Transport):
         for ch in list(self.subs):
             self.unsubscribe(ch)
         self._poll.close()
-        self.lc, self.lcs = None, {}  # the C instances are freed with the objects
+        self.lc, self.lcs, self.by_fd = None, {}, {}  # the C instances are freed with the objects

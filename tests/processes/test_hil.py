@@ -105,7 +105,7 @@ def test_faults_on_the_links(tmp_path):
     assert all(not agents[r]["status"]["hal_faulted"] for r in (0, 1, 2, 3, 5, 7))
     blocked = {}
     for a in agents.values():
-        for snap, *_ in a["leading"].values():
+        for snap in (led["snapshot"] for led in a["leading"].values()):
             if snap is not None:
                 for r, c in zip(snap.dead, snap.dead_cells):
                     blocked.setdefault(r, set()).add(c)
