@@ -64,8 +64,9 @@ def test_launch_url_rules():
 
 
 def test_a_launch_with_zone_ports_records_every_port(tmp_path):
-    """An isolated launch puts each zone on its own port (the default): its
-    --record runs a logger on the global port and on each zone's."""
+    """An isolated launch puts channels on ports by audience (the default):
+    its --record runs a logger on every port of the plan (transport/ports.py:
+    4 fleet-wide, one per robot's HAL feedback up to 8, 3 per zone)."""
     from dirac.cli import build_parser
     from dirac.cli.launch import spec_of
     from dirac.runtime.launcher import Launch, LaunchConfig
@@ -73,8 +74,8 @@ def test_a_launch_with_zone_ports_records_every_port(tmp_path):
     spec = spec_of(build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--zones", "2x2"]))
     launch = Launch(LaunchConfig(spec, isolate=True, record=str(tmp_path / "run.log"), run_dir=tmp_path))
     assert "zone_ports=1" in launch.url
-    assert [u for u, _ in launch.record_parts] == ["udpm://239.255.76.67:7667?ttl=0",
-                                                   *(f"udpm://239.255.76.67:{7668 + z}?ttl=0" for z in range(4))]
+    ports = [*range(7667, 7667 + 4 + 2), *range(7667 + 12, 7667 + 12 + 3 * 4)]
+    assert [u for u, _ in launch.record_parts] == [f"udpm://239.255.76.67:{p}?ttl=0" for p in ports]
     one = Launch(LaunchConfig(spec, isolate=True, lcm_url="udpm://239.255.76.67:7667?ttl=0",
                               record=str(tmp_path / "one.log"), run_dir=tmp_path / "one"))
     assert [u for u, _ in one.record_parts] == ["udpm://239.255.76.67:7667?ttl=0"]

@@ -136,8 +136,8 @@ def test_udpm_between_processes_in_private_netns():
 
 def test_zone_port_urls():
     from dirac.transport.lcm import zone_port_urls
-    glob, zone = zone_port_urls("udpm://239.255.76.67:7667?ttl=0&zone_ports=1")
-    assert glob == "udpm://239.255.76.67:7667?ttl=0" and zone(4) == "udpm://239.255.76.67:7672?ttl=0"
+    at = zone_port_urls("udpm://239.255.76.67:7667?ttl=0&zone_ports=1")
+    assert at(0) == "udpm://239.255.76.67:7667?ttl=0" and at(5) == "udpm://239.255.76.67:7672?ttl=0"
     assert zone_port_urls("udpm://239.255.76.67:7667?ttl=0") is None
     assert zone_port_urls("udpm://239.255.76.67:7667?zone_ports=0") is None
     with pytest.raises(TransportError, match="udpm"):
@@ -145,18 +145,22 @@ def test_zone_port_urls():
 
 
 ZONED = textwrap.dedent("""
-    import sys, time
+    import gc, os, subprocess, sys, time
     import dirac_msgs as m
     from dirac.transport import open_transport
+    def group_ports():  # the ports this process has a receiving socket on
+        out = subprocess.run(["ss", "-uanp"], capture_output=True, text=True).stdout
+        return sorted({int(l.split()[3].rsplit(":", 1)[1]) for l in out.splitlines()
+                       if f"pid={os.getpid()}," in l and "239.255.76.67:" in l})
     url = sys.argv[1]
     t = m.tick_t(); data = t.encode()
     a, b, pub = open_transport(url), open_transport(url), open_transport(url)
     plain = open_transport(url.replace("&zone_ports=1", ""))
     a.subscribe("DIRAC_Z3_TICK_ACK"); a.subscribe("DIRAC_LEADER")
-    b.subscribe("DIRAC_Z4_TICK_ACK")
+    b.subscribe("DIRAC_Z4_SNAPSHOT")
     plain.subscribe("DIRAC_Z3_TICK_ACK")
     time.sleep(0.2)
-    for ch in ("DIRAC_Z3_TICK_ACK", "DIRAC_Z4_TICK_ACK", "DIRAC_LEADER"):
+    for ch in ("DIRAC_Z3_TICK_ACK", "DIRAC_Z4_SNAPSHOT", "DIRAC_LEADER", "DIRAC_Z4_DB_UPDATE"):
         pub.publish(ch, data)
     got = {}
     for name, bus in (("a", a), ("b", b), ("plain", plain)):
@@ -164,13 +168,19 @@ ZONED = textwrap.dedent("""
         for _ in range(20):
             rx += bus.receive(0.05)
         got[name] = sorted({r.channel for r in rx})
-    print(got["a"], got["b"], got["plain"], sorted(b.lcs), sorted(pub.lcs), sep="|")
+    before = group_ports()
+    b.unsubscribe("DIRAC_Z4_SNAPSHOT")
+    gc.collect(); time.sleep(0.2)
+    print(got["a"], got["b"], got["plain"], sorted(a.listeners), sorted(b.listeners), sorted(pub.listeners),
+          before, group_ports(), sep="|")
 """)
 
 
-def test_zone_ports_carry_each_zone_on_its_own_port():
-    """With zone_ports a robot opens the global port and its zones' only; a
-    plain listener on the global port does not hear a zone's channels."""
+def test_zone_ports_put_channels_on_their_audiences_ports():
+    """With zone_ports a bus has a receiving socket only on the ports of what
+    it subscribed to (a zone's traffic to its leader is not on its members'
+    port), a publisher opens none, and the last unsubscription on a port
+    closes its socket; a plain listener on the URL's port hears no zone."""
     _need_netns()
     ns = f"dirac-test-{uuid.uuid4().hex[:8]}"
     subprocess.run(["ip", "netns", "add", ns], check=True, timeout=10)
@@ -178,11 +188,15 @@ def test_zone_ports_carry_each_zone_on_its_own_port():
         for cmd in (["link", "set", "lo", "up"], ["link", "set", "lo", "multicast", "on"],
                     ["route", "add", "224.0.0.0/4", "dev", "lo"]):
             subprocess.run(["ip", "-n", ns, *cmd], check=True, timeout=10)
-        out = subprocess.run(["ip", "netns", "exec", ns, sys.executable, "-c", ZONED,
+        run = subprocess.run(["ip", "netns", "exec", ns, sys.executable, "-c", ZONED,
                               "udpm://239.255.76.67:7667?ttl=0&zone_ports=1"],
-                             capture_output=True, text=True, timeout=60).stdout.strip()
+                             capture_output=True, text=True, timeout=60)
     finally:
         subprocess.run(["ip", "netns", "delete", ns], timeout=10)
-    a, b, plain, b_ports, pub_ports = out.split("|")
-    assert a == "['DIRAC_LEADER', 'DIRAC_Z3_TICK_ACK']" and b == "['DIRAC_Z4_TICK_ACK']" and plain == "[]"
-    assert b_ports == "[-1, 4]" and pub_ports == "[-1, 3, 4]"
+    assert run.returncode == 0, run.stderr
+    a, b, plain, a_ports, b_ports, pub_ports, before, after = run.stdout.strip().split("|")
+    assert a == "['DIRAC_LEADER', 'DIRAC_Z3_TICK_ACK']" and b == "['DIRAC_Z4_SNAPSHOT']" and plain == "[]"
+    z3_leader, z4_members = 12 + 3 * 3 + 1, 12 + 3 * 4  # transport/ports.py
+    assert a_ports == f"[0, {z3_leader}]" and b_ports == "[]" and pub_ports == "[]"
+    assert before == str([7667, 7667 + z3_leader, 7667 + z4_members])  # (plain's socket is on 7667 too)
+    assert after == str([7667, 7667 + z3_leader])

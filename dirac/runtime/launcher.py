@@ -35,8 +35,8 @@ from .results import ProcessRun
 from .scenario import Spec, write_spec
 
 # ttl=0: the host only (multicast only inside the run's namespace); zone
-# ports: a robot receives its zones' traffic only, not the whole fleet's
-# (30 robots 4.49 -> 5.69 ticks/s, 60: 1.48 -> 2.8; bench/out/process*.md)
+# ports: channels on ports by audience (transport/ports.py), so a robot's
+# sockets take what it listens to only (100 robots: 0.40 -> 2.86 ticks/s)
 UDPM = DEFAULT_URL + "&zone_ports=1"
 LCM_SITE = Path(lcm.__file__).resolve().parent.parent  # site-packages: bin/, share/java/
 READY_S = 120.0  # every process ready within this (30 cold Python starts on 2 cores take ~20 s)
@@ -103,7 +103,7 @@ class Launch:
         self.url, self.hub_port = resolve_url(cfg.lcm_url or (UDPM_TTL1 if self.mesh_mode else None), cfg.isolate)
         self.run_dir = Path(cfg.run_dir or tempfile.mkdtemp(prefix="dirac-launch-"))
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        urls = logger_urls(self.url, len(cfg.spec.layout)) if cfg.record else []
+        urls = logger_urls(self.url, len(cfg.spec.layout), cfg.spec.roster) if cfg.record else []
         self.record_parts = [(u, self.run_dir / "logs" / f"record-{k}.lcm") for k, u in enumerate(urls)]
         self.n = cfg.spec.roster
         names = ["world", "jobs", "logger", *(f"agent-{r}" for r in range(self.n))]

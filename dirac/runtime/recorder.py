@@ -1,8 +1,8 @@
 """Recording a launch whole: one ``lcm-logger`` per port, merged into one log.
 
-With ``zone_ports=1`` (the default of an isolated launch) each zone's
-channels travel on a port of their own, and ``lcm-logger`` hears one port.
-So a launch runs a logger on the global port and one on each zone's, each
+With ``zone_ports=1`` (the default of an isolated launch) channels travel
+on ports by audience (``transport/ports.py``), and ``lcm-logger`` hears one
+port. So a launch runs a logger on each port the fleet uses, each
 into its own part, and merges the parts by receive time into the one log
 asked for: lcm-logger's format, so ``lcm-logplayer``, ``lcm-spy`` and
 ``dirac viz`` read it as they read any recording (played back, it all goes
@@ -19,18 +19,18 @@ from typing import NamedTuple
 import lcm
 
 from ..transport.lcm import zone_port_urls
+from ..transport.ports import offsets
 
 EVENT_HEADER = 28  # an lcm log event: sync word, number, time, channel and data lengths
 
 
-def logger_urls(url: str, zones: int) -> list[str]:
+def logger_urls(url: str, zones: int, robots: int = 8) -> list[str]:
     """The URLs whose traffic makes up the run: ``url`` itself, or with
-    zone ports its global port and each zone's."""
-    split = zone_port_urls(url)
-    if split is None:
+    zone ports every port of the plan for ``zones`` zones and ``robots`` robots."""
+    at = zone_port_urls(url)
+    if at is None:
         return [url]
-    base, zone_url = split
-    return [base, *(zone_url(z) for z in range(zones))]
+    return [at(off) for off in offsets(zones, robots)]
 
 
 class Merged(NamedTuple):

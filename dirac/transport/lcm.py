@@ -2,13 +2,16 @@
 ``file://`` (``mode=r``: replay a log; ``mode=w``: write one), ``tcpq://``
 (clients of an LCM TCPService hub).
 
-``udpm://GROUP:PORT?...&zone_ports=1``: zone Z's channels (``DIRAC_Z<Z>_*``)
-go to port PORT+1+Z of the group, the fleet's global ones stay on PORT. A
-robot then receives only its zones' traffic instead of the whole fleet's
-(LCM's receive thread reads every datagram of its port, and a publish is
-copied to every socket on it). lcm-logger and lcm-spy listen on one port:
-``dirac launch --record`` runs a logger per port and merges their logs
-(``runtime/recorder.py``).
+``udpm://GROUP:PORT?...&zone_ports=1``: each channel on the port of its
+audience (``ports.py``: the fleet-wide channels, what goes to the
+super-leader, to the controller, the world's HAL channels, and each zone's
+traffic to its members, to its leader and between leaders). A socket is
+opened on a port only when something there is subscribed, and closed when
+the last subscription there goes, so a robot receives what it listens to,
+not the whole fleet's traffic (LCM's receive thread reads every datagram of
+its port, and a publish is copied to every socket on it). lcm-logger and
+lcm-spy listen on one port: ``dirac launch --record`` runs a logger per
+port and merges their logs (``runtime/recorder.py``).
 
 Subscriptions are exact channel names: LCM takes a regex, so the name is
 escaped and anchored (``DIRAC_Z1_TICK`` must not also receive
@@ -31,6 +34,7 @@ import lcm
 import dirac_msgs
 
 from .base import Received, Transport, TransportError
+from .ports import port_offset
 
 FINGERPRINT_BYTES = 8
 
@@ -54,11 +58,8 @@ def exact(channel: str) -> str:
     return "^" + re.escape(channel) + "$"
 
 
-ZONE_CHANNEL = re.compile(r"^DIRAC_Z(\d+)_")
-
-
-def zone_port_urls(url: str) -> tuple[str, Callable[[int], str]] | None:
-    """(the global URL, zone -> its URL) for a ``zone_ports=1`` udpm URL; None otherwise."""
+def zone_port_urls(url: str) -> Callable[[int], str] | None:
+    """port offset -> its URL, for a ``zone_ports=1`` udpm URL; None otherwise."""
     parts = urlsplit(url)
     query = parse_qs(parts.query)
     if query.get("zone_ports", ["0"])[0] in ("0", ""):
@@ -68,8 +69,7 @@ def zone_port_urls(url: str) -> tuple[str, Callable[[int], str]] | None:
     host, _, port = parts.netloc.partition(":")
     base = int(port or 7667)
     rest = "&".join(f"{k}={v[0]}" for k, v in sorted(query.items()) if k != "zone_ports")
-    at = lambda p: f"udpm://{host}:{p}" + (f"?{rest}" if rest else "")
-    return at(base), lambda z: at(base + 1 + z)
+    return lambda off: f"udpm://{host}:{base + off}" + (f"?{rest}" if rest else "")
 
 
 class LcmTransport(Transport):
@@ -85,38 +85,56 @@ class LcmTransport(Transport):
         self.check = check_fingerprint
         self.zoned = zone_port_urls(url)
         self._poll = select.epoll()
-        self.lcs: dict[int, object] = {}  # zone (-1: global) -> its LCM instance
-        self.by_fd: dict[int, object] = {}  # an instance's fileno -> the instance (what epoll reports)
-        self.lc = self._instance(-1)
-        self.subs: dict[str, object] = {}
+        self.lcs: dict[int, object] = {}  # port offset (0 unzoned) -> its LCM instance
+        self.by_fd: dict[int, object] = {}  # a listening instance's fileno -> the instance (what epoll reports)
+        self.listeners: dict[int, int] = {}  # port offset -> subscriptions there
+        self.subs: dict[str, tuple[int, object, object]] = {}  # channel -> (offset, instance, subscription)
         self.inbox: list[Received] = []
         self.closed = False
+        self.lc = self._instance(0)
+        if self.zoned is None and not self.replay and parts.scheme != "file":
+            self._listen(0)  # (one instance: its socket is the transport's fileno anyway)
 
-    def _instance(self, zone: int):
-        """The LCM instance that carries ``zone``'s channels (-1: the global ones), opened when first needed."""
-        lc = self.lcs.get(zone)
+    def _instance(self, off: int):
+        """The LCM instance of the port at ``off``, opened when first needed (to
+        publish, it opens no receiving socket: lc.fileno() would)."""
+        lc = self.lcs.get(off)
         if lc is None:
-            url = self.url if self.zoned is None else (self.zoned[0] if zone < 0 else self.zoned[1](zone))
+            url = self.url if self.zoned is None else self.zoned(off)
             try:
                 lc = lcm.LCM(url)
             except Exception as e:  # lcm raises RuntimeError / IOError with no detail
                 raise TransportError(f"cannot open LCM {url!r}: {e}") from e
-            self.lcs[zone] = lc
-            self.by_fd[lc.fileno()] = lc
-            if self.replay is False and self.url.partition("://")[0] != "file":
-                self._poll.register(lc.fileno(), select.EPOLLIN)
+            self.lcs[off] = lc
         return lc
 
-    def _for(self, channel: str):
-        if self.zoned is None:
-            return self.lc
-        m = ZONE_CHANNEL.match(channel)
-        return self._instance(int(m.group(1)) if m else -1)
+    def _listen(self, off: int) -> None:
+        lc = self.lcs[off]
+        if off not in self.listeners:
+            self.listeners[off] = 0
+            fd = lc.fileno()  # (opens the port's receiving socket)
+            self.by_fd[fd] = lc
+            self._poll.register(fd, select.EPOLLIN)
+
+    def _unlisten(self, off: int) -> None:
+        """The last subscription on a zone port is gone: close its socket (LCM
+        has no close: the instance goes when nothing holds it)."""
+        if self.zoned is None or off not in self.listeners or self.listeners[off] > 0:
+            return
+        lc = self.lcs.pop(off)
+        del self.listeners[off]
+        for fd, inst in list(self.by_fd.items()):
+            if inst is lc:
+                self._poll.unregister(fd)
+                del self.by_fd[fd]
+
+    def _offset(self, channel: str) -> int:
+        return 0 if self.zoned is None else port_offset(channel)
 
     # ----------------------------------------------------------- sending
     def publish(self, channel: str, data: bytes) -> None:
         try:
-            self._for(channel).publish(channel, data)
+            self._instance(self._offset(channel)).publish(channel, data)
         except Exception:  # e.g. EPERM from an nftables output drop: a lost datagram
             self.stats.dropped["send_error"] += 1
             return
@@ -126,14 +144,25 @@ class LcmTransport(Transport):
 
     # ----------------------------------------------------------- subscriptions
     def subscribe(self, channel: str) -> None:
-        if channel not in self.subs:
-            lc = self._for(channel)
-            self.subs[channel] = (lc, lc.subscribe(exact(channel), self._on_message))
+        if channel in self.subs:
+            return
+        off = self._offset(channel)
+        lc = self._instance(off)
+        sub = lc.subscribe(exact(channel), self._on_message)
+        self.subs[channel] = (off, lc, sub)
+        if not self.replay and self.url.partition("://")[0] != "file":
+            self._listen(off)
+            self.listeners[off] += 1
 
     def unsubscribe(self, channel: str) -> None:
-        sub = self.subs.pop(channel, None)
-        if sub is not None:
-            sub[0].unsubscribe(sub[1])
+        got = self.subs.pop(channel, None)
+        if got is None:
+            return
+        off, lc, sub = got
+        lc.unsubscribe(sub)
+        if off in self.listeners:
+            self.listeners[off] -= 1
+            self._unlisten(off)
 
     # ----------------------------------------------------------- receiving
     def _on_message(self, channel: str, data: bytes) -> None:
@@ -151,7 +180,9 @@ class LcmTransport(Transport):
             self.stats.dropped["handler"] += 1
 
     def fileno(self) -> int:
-        return self.lc.fileno() if self.zoned is None else self._poll.fileno()
+        if self.zoned is None and (self.replay or self.url.startswith("file")):
+            return self.lc.fileno()
+        return self._poll.fileno()
 
     def receive(self, timeout_s: float = 0.0) -> list[Received]:
         """Everything pending; waits up to ``timeout_s`` for the first."""
@@ -211,4 +242,4 @@ class LcmTransport(Transport):
         for ch in list(self.subs):
             self.unsubscribe(ch)
         self._poll.close()
-        self.lc, self.lcs, self.by_fd = None, {}, {}  # the C instances are freed with the objects
+        self.lc, self.lcs, self.by_fd, self.listeners = None, {}, {}, {}  # the C instances are freed with the objects
