@@ -94,3 +94,23 @@ def test_a_record_that_cannot_be_written_is_said_not_raised(tmp_path):
                                  run_dir=tmp_path / "run"), progress=said.append)
     launch._merge_record()
     assert launch.recorded is None and len(said) == 1 and "not written" in said[0] and "a-file" in said[0]
+
+
+def test_a_batchs_subscriptions_take_effect_before_its_messages_go_out():
+    """A robot's tick ack lets a zone it just entered open the round whose
+    tick it must hear: the batch's Subscribe is applied before its Publish
+    (memq loops a publish back to the bus's own subscriptions at once, so the
+    order shows: subscribed after, the message would be missed)."""
+    from dirac.protocol.io import Publish, Subscribe
+    from dirac.runtime.clock import Clock
+    from dirac.runtime.loop import Runtime
+    from dirac.transport import open_transport
+
+    bus = open_transport("memq://")
+    rt = Runtime("t", machine=None, bus=bus, clock=Clock())
+    t = m.tick_t()
+    t.tick = 7
+    rt.apply([Publish("DIRAC_Z0_GLOBAL_TICK", t.encode()), Subscribe("DIRAC_Z0_GLOBAL_TICK")])
+    got = bus.receive(0.5)
+    assert [(r.channel, m.tick_t.decode(r.data).tick) for r in got] == [("DIRAC_Z0_GLOBAL_TICK", 7)]
+    bus.close()

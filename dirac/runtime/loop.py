@@ -61,8 +61,14 @@ class Runtime:
 
     # ----------------------------------------------------------- outputs
     def apply(self, outputs) -> None:
+        """Subscriptions first: a socket opened after the batch's messages
+        went out could miss their answers (a robot's tick ack lets a zone it
+        just entered open the round whose tick it must hear)."""
         bus = self.bus
-        for o in outputs:
+        subs = [o for o in outputs if type(o) is Subscribe]
+        for o in subs:
+            bus.subscribe(o.channel)
+        for o in outputs if not subs else [o for o in outputs if type(o) is not Subscribe]:
             t = type(o)
             if t is Publish:
                 bus.publish(o.channel, o.data)
@@ -73,8 +79,6 @@ class Runtime:
                 self.n.persists += 1
                 if self.store is not None:
                     self.store.write(o.key, o.value)
-            elif t is Subscribe:
-                bus.subscribe(o.channel)
             elif t is Unsubscribe:
                 bus.unsubscribe(o.channel)
 

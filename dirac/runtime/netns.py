@@ -13,6 +13,7 @@ import shutil
 import subprocess
 
 LCM_PORT = 7667
+LCM_PORT_SPAN = 1000  # the ports from LCM_PORT a run's channels use (zone_ports: transport/ports.py)
 TABLE = "dirac"
 
 
@@ -74,11 +75,17 @@ class Namespace:
         run(self.prefix() + ["nft", "-f", "-"], input=script)
 
     def set_loss(self, percent: float) -> None:
-        """Drop ``percent`` % of LCM datagrams as they arrive (input hook: a
-        drop on output would fail sendto with EPERM instead)."""
-        self.nft(f"table inet {TABLE}\ndelete table inet {TABLE}\n"
-                 f"table inet {TABLE} {{\n chain loss {{\n  type filter hook input priority 0; policy accept;\n"
-                 f"  udp dport {LCM_PORT} numgen random mod 100 < {int(round(percent))} drop\n }}\n}}\n")
+        self.nft(loss_script(percent))
 
     def clear_loss(self) -> None:
         self.nft(f"table inet {TABLE}\ndelete table inet {TABLE}\n")
+
+
+def loss_script(percent: float) -> str:
+    """nftables: drop ``percent`` % of LCM datagrams as they arrive, on every
+    port the run's channels use (input hook: a drop on output would fail
+    sendto with EPERM instead)."""
+    return (f"table inet {TABLE}\ndelete table inet {TABLE}\n"
+            f"table inet {TABLE} {{\n chain loss {{\n  type filter hook input priority 0; policy accept;\n"
+            f"  udp dport {LCM_PORT}-{LCM_PORT + LCM_PORT_SPAN - 1} numgen random mod 100 < {int(round(percent))} drop\n"
+            f" }}\n}}\n")
