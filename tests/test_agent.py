@@ -107,6 +107,20 @@ def test_waits_for_a_zone_heard_lately_until_it_has_gone_quiet(tick_comes):
         assert any(isinstance(o, Move) for o in a.on_timer(quiet_at))
 
 
+def test_a_tick_of_a_zone_left_that_still_lists_us_is_told_where_we_are():
+    """Zone 0's leader (recovering, or expecting us) ticks with us listed; we
+    stand in zone 1 only: our state, from outside zone 0, ends its wait. A
+    tick that does not list us, or from a leader not zone 0's, is not answered."""
+    a = agent(cell=GRID.cell(2, 6))  # column 6: zone 1 only
+    assert a.memberships() == (1,)
+    (st,) = pub(a.on_tick(tick(4, zone=0, members=(1, 2)), 10.0), "DB_UPDATE")
+    assert (st.zone, st.robot_id, st.tick, st.term, st.cell) == (0, 1, 4, T, GRID.cell(2, 6))
+    assert not LAYOUT.in_band(0, st.cell)
+    assert a.on_tick(tick(4, zone=0, members=(2,)), 11.0) == []
+    assert a.on_tick(tick(4, zone=0, leader=5, members=(1,)), 12.0) == []
+    assert a.sent == set() and a.first_tick_at is None  # no round of ours begun
+
+
 def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
     a = agent(cell=GRID.cell(2, 3))
     t0 = CFG.leader_timeout_ms + 1  # zone 0 never heard

@@ -49,7 +49,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (16 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (11 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -63,25 +63,22 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # against 66), and 18 of them 150 ticks or more against 10. A round's done
 # now answered only where the sender lists the zone as not heard and not as
 # their two dones cross, and a leader named after a vacancy starts past the
-# vacancy's floor: 13.94 s, 71.6 ticks (median 65), 16 seeds.
+# vacancy's floor: 13.94 s, 71.6 ticks (median 65), 16 seeds. A leader
+# recovering no longer waits for a member of its last snapshot that tells it
+# (from outside the band) it has left: 13.83 s, 71.1 ticks (median 64), 11.
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    15: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 155
-    30: 'unfinished: 2/3 jobs done in 152 ticks',  # done at 197
-    166: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 168
-    184: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 198
+    5: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 174
+    154: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 157
+    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 171
     193: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 151
-    198: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 194
-    201: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 161
-    207: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 173
-    249: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 195
-    319: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 159
-    354: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 181
-    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 200
+    195: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
+    198: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 164
+    207: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 175
+    249: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 214
+    354: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 166
     425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 155
-    455: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 154
-    472: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 214
-    478: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 172
+    478: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 202
 }
 
 

@@ -37,3 +37,21 @@ def test_after_a_failover_with_no_previous_known_it_waits_for_whoever_led_last()
     ldr.handle("RESYNC", handover(2, 20), 50.0)  # a restarted leader of the zone offers round 20
     ldr.on_timer(2 * CFG.state_timeout_ms)
     assert ldr.phase != RECOVER and ldr.tick == 21  # it opened round 21: 5-20 are not run again
+
+
+def test_a_member_that_has_left_the_zone_is_not_waited_for():
+    """Robot 3 was in the snapshot recovered from, and has since left the
+    zone: its state from outside the band ends the wait for it (10 robots,
+    seed 0: a leader named for the zone it had just left waited 1.8 s for
+    itself)."""
+    latest = snap.build(0, 0, TERM - 1, 4, [state(0, 9, 4), state(3, 10, 4)], [], [], [], [], [])
+    ldr = leader(unknown_past=False, latest=latest)
+    ldr.on_timer(0.0)
+    ldr.handle("DB_UPDATE", state(0, 9, ldr.tick, committed=4), 1.0)
+    ldr.on_timer(2.0)
+    assert ldr.phase == RECOVER and ldr.expected == {0, 3}
+    outside = GRID.cell(2, 7)
+    assert not LAYOUT.in_band(0, outside)
+    ldr.handle("DB_UPDATE", state(3, outside, ldr.tick, committed=4), 3.0)
+    ldr.on_timer(4.0)
+    assert ldr.phase == WAIT and ldr.tick == 4 and 3 not in ldr.state.cells

@@ -141,7 +141,9 @@ class Agent(Work):
         return False
 
     def on_tick(self, t: m.tick_t, now: float) -> list[Output]:
-        if t.zone not in self.memberships() or not self._from_leader(t.zone, t.leader_id, t.term, t.tick):
+        if t.zone not in self.memberships():
+            return self._from_elsewhere(t)
+        if not self._from_leader(t.zone, t.leader_id, t.term, t.tick):
             return []
         self.heard[t.zone] = now
         self.seen.saw(t.zone, t.tick, now)
@@ -173,6 +175,16 @@ class Agent(Work):
             out = self._farewells()
         self.last_sent[t.zone] = now
         return out + self._submit(t) + self._maybe_act(now)
+
+    def _from_elsewhere(self, t: m.tick_t) -> list[Output]:
+        """The tick of a zone we are not in that still lists us (its leader
+        recovers from a snapshot we were in, or expects us back; we hear it as
+        that zone's leader, standing outside it): where we are, so that it
+        stops waiting for us (10 robots, seed 0: a leader named for the zone
+        it had just left recovered for 1.8 s, waiting for itself)."""
+        if self.robot not in t.members or not self._from_leader(t.zone, t.leader_id, t.term, t.tick):
+            return []
+        return [publish(zone_channel(t.zone, "DB_UPDATE"), self._state(t.zone, t.tick, t.term))]
 
     def _farewells(self) -> list[Output]:
         """Tell the zones it left where it is now, a few rounds running and

@@ -45,6 +45,10 @@ class Membership:
             if self.phase == COLLECT and s.robot_id in self.expected:
                 self.expected.discard(s.robot_id)
                 return self._decide(now) if self._ready(now) else []
+            if self.phase == RECOVER and s.robot_id in self.expected:  # not to be waited for
+                self.expected.discard(s.robot_id)
+                self.left_zone.add(s.robot_id)  # (nor blocked where the snapshot had it)
+                self._recovered_early(now)
             return []
         self.state.clear_obstacle(s.cell)  # a robot stands there: whatever blocked it is gone
         if s.robot_id in self.state.declared:  # back from the dead: its report is the truth

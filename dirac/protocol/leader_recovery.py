@@ -41,6 +41,7 @@ class Recovery:
         self.tick = base if self.takeover else base + 1
         self.expected = set(latest_members(latest))
         self.states: dict[int, m.agent_state_t] = {}
+        self.left_zone: set[int] = set()  # members of ``latest`` since heard from outside the band
         self.deadline = now + 2 * self.cfg.state_timeout_ms
         if self.floorless:  # until the super-leader's next re-announcement gives a floor (raise_floor)
             self.deadline = now + FLOOR_WAIT_BEATS * self.cfg.heartbeat_ms
@@ -79,6 +80,9 @@ class Recovery:
                   + [t - 1 for t in self.nbr_done.values()])
         for r, s in self.states.items():
             self.state.cells[r] = frozenset((s.cell,))
+        for r in self.left_zone - set(self.states):
+            self.state.cells.pop(r, None)
+            self.state.members.discard(r)
         for r in (self.expected | self.state.members) - set(self.states):  # unknown moves: cell and every neighbour
             cells = self.state.cells.get(r)
             if cells:

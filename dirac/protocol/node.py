@@ -90,8 +90,9 @@ class Node(Handover):
         for z in self.agent.memberships():
             want.update(zone_channel(z, t) for t in MEMBER_TOPICS)
         want.update(zone_channel(z, "GLOBAL_TICK") for z in self.handover)
-        for ldr in self.leading.values():
+        for z, ldr in self.leading.items():
             want.update(ldr.channels())
+            want.add(zone_channel(z, "GLOBAL_TICK"))  # our own tick, standing outside: Agent._from_elsewhere
         if self.voter.candidate_term is not None or self.super is not None:
             want.add("DIRAC_SUPER_VOTE")
         if self.super is not None:
