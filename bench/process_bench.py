@@ -80,7 +80,7 @@ def one_way_hop_ms(ns: str) -> float:
     b = subprocess.Popen(exe + ["b", "0"], stdout=subprocess.PIPE, text=True)
     try:
         b.stdout.readline()
-        a = subprocess.run(exe + ["a", "300"], capture_output=True, text=True, timeout=60)
+        a = subprocess.run(exe + ["a", "300"], check=False, capture_output=True, text=True, timeout=60)
         return float(a.stdout.strip()) * 1000 / 2
     finally:
         b.wait(timeout=10) if b.poll() is None else None
@@ -93,7 +93,7 @@ def hop_in_fresh_namespace() -> float:
         return one_way_hop_ms(ns.name)
 
 
-ONE_PORT_URL = "udpm://239.255.76.67:7667?ttl=0"  # every channel on one port (the launch default has zone ports)
+ONE_PORT_URL = "udpm://239.255.76.67:7667?ttl=0"  # every channel on one port (the launch default: each on its audience's port)
 
 
 def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = STEP_MS,
@@ -106,7 +106,7 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
 
     hop = hop_in_fresh_namespace()
     run_dir = Path(f"/tmp/dirac-process-bench-{n}")
-    subprocess.run(["rm", "-rf", str(run_dir)])
+    subprocess.run(["rm", "-rf", str(run_dir)], check=False)
     env_keep = dict(os.environ)
     if profile:
         os.environ["DIRAC_PROFILE_ROBOT"] = "0"
@@ -176,17 +176,28 @@ def fast_protocol(step_ms: float) -> dict:
     return {"round_ms": step_ms, "handover_lead": math.ceil(base.handover_lead * base.round_ms / step_ms)}
 
 
+def verdict(r: dict) -> str:
+    """The targets of the row's fleet size. A ticks/s target at or above the
+    row's ceiling (1000/step: a round includes the move) cannot be reached by
+    any protocol; it is judged on the rows with a faster step."""
+    tgt, out = TARGETS.get(r["robots"]), []
+    if tgt is None or r["ticks_per_s"] is None:
+        return ""
+    if tgt >= r["ceiling_per_s"]:
+        out.append(f">= {tgt:g}/s: beyond a {r['step_ms']:g} ms step's ceiling ({r['ceiling_per_s']:g}/s)")
+    else:
+        out.append(f">= {tgt:g}/s: {'met' if r['ticks_per_s'] >= tgt else 'NOT met'}")
+    if r["robots"] == 30 and r["p99_ms"] is not None:
+        out.append(f"p99 <= 3x floor: {'met' if r['p99_ms'] <= 3 * r['floor_ms'] else 'NOT met'}")
+    return "; ".join(out)
+
+
 def table(rows: list[dict]) -> list[str]:
     head = ("| robots | step ms | ceiling ticks/s | ticks | ticks/s | p50 ms | p99 ms | floor ms | p99/floor | hop ms "
             "| CPU/round ms | msg/robot/tick | jobs | collisions | target |")
     lines = [head, "|---" * 15 + "|"]
     for r in rows:
-        tgt = TARGETS.get(r["robots"]) if r["step_ms"] == STEP_MS else None
-        ok = ""
-        if tgt is not None and r["ticks_per_s"] is not None:
-            ok = f">= {tgt:g}/s: {'met' if r['ticks_per_s'] >= tgt else 'NOT met'}"
-            if r["robots"] == 30 and r["p99_ms"] is not None:
-                ok += f"; p99 <= 3x floor: {'met' if r['p99_ms'] <= 3 * r['floor_ms'] else 'NOT met'}"
+        ok = verdict(r)
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"
         lines.append(f"| {r['robots']} | {r['step_ms']:g} | {r['ceiling_per_s']:g} | {r['ticks']} | {f(r['ticks_per_s'], 2)} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
                      f"{f(r['floor_ms'])} | {f(r['p99_ms'] / r['floor_ms'] if r['p99_ms'] else None, 2)} | "
@@ -242,8 +253,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time-limit", type=float, default=40.0, help="per row, at least 1.2 s per robot")
     ap.add_argument("--no-fast", action="store_true", help=f"without the {FAST_STEP_MS:g} ms step rows")
     ap.add_argument("--one-port", action="store_true",
-                    help="every channel on one multicast port, not each zone on its own (the launch default, "
-                         "zone_ports=1); writes process-one-port.*")
+                    help="every channel on one multicast port, not each on the port of its audience (the launch "
+                         "default, zone_ports=1: dirac/transport/ports.py); writes process-one-port.*")
     args = ap.parse_args(argv)
     if os.geteuid() != 0:
         print("process_bench: needs root (a private network namespace); skipped", file=sys.stderr)
@@ -264,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     profiled = None if args.one_port or 30 not in counts else row(30, max(args.time_limit, 36.0), cores, profile=True)
     lines = table(rows)
     print("\n".join(lines))
-    load = open("/proc/loadavg").read().split()[:3]
+    load = Path("/proc/loadavg").read_text().split()[:3]
     if args.one_port:  # beside process.md, not over it
         md = ["# Robot processes, every channel on one multicast port (bench/process_bench.py --one-port)", "",
               f"`--lcm-url '{ONE_PORT_URL}'`; {cores} cores; load average at the end {' '.join(load)}.", "",
@@ -273,8 +284,9 @@ def main(argv: list[str] | None = None) -> int:
         (OUT / "process-one-port.json").write_text(json.dumps(rows, indent=1))
         return 0
     md = ["# Robot processes in real time (bench/process_bench.py)", "",
-          "Each zone's channels on a multicast port of their own (zone_ports=1, the launch default; "
-          "`--one-port` for the fleet on one port: process-one-port.md).", "",
+          ("Each channel on the multicast port of its audience (zone_ports=1, the launch default: "
+           "dirac/transport/ports.py; `--one-port` for the fleet on one port: process-one-port.md). "
+           "A tick needs the world's step (its ceiling, 1000/step ticks/s) and the round's protocol."), "",
           f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
           *lines, "", "## Traffic per robot per tick, by topic (the agents' bus counters; start-up included)", "",
           *topic_table(rows), "", "## Profile: robot 0 at 30 robots (tottime)", "",

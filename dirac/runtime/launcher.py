@@ -24,6 +24,7 @@ import lcm
 
 from ..sim.faults import FaultPlan
 from ..transport import DEFAULT_URL, dds_url
+from ..transport.lcm import udpm_ports
 from .clock import ready_count, write_go
 from .faults import ProcessFaults, check_plan
 from .hal_links import HalLinks
@@ -103,6 +104,7 @@ class Launch:
         self.url, self.hub_port = resolve_url(cfg.lcm_url or (UDPM_TTL1 if self.mesh_mode else None), cfg.isolate)
         self.run_dir = Path(cfg.run_dir or tempfile.mkdtemp(prefix="dirac-launch-"))
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.lcm_ports = self._loss_ports()
         urls = logger_urls(self.url, len(cfg.spec.layout), cfg.spec.roster) if cfg.record else []
         self.record_parts = [(u, self.run_dir / "logs" / f"record-{k}.lcm") for k, u in enumerate(urls)]
         self.n = cfg.spec.roster
@@ -197,11 +199,25 @@ class Launch:
         others = {f"agent-{r}" for r in range(self.n)} - side | {"jobs"}
         self.ns.partition(side, others)
 
+    def _loss_ports(self) -> tuple[int, int] | None:
+        """The UDP ports the namespace's loss rule covers: every port of the
+        run's plan (a mesh drops copies on its bridge, whatever their port)."""
+        plan = self.cfg.faults
+        if self.mesh_mode or not (plan.link.loss > 0 or any(e.kind == "lossburst" for e in plan.events)):
+            return None
+        if not self.url.startswith("udpm://") or self.cfg.transport != "lcm":
+            raise ValueError("--faults: loss is made on the LCM multicast ports: with --transport lcm and a "
+                             f"udpm:// URL only (this run: --transport {self.cfg.transport}, {self.url})")
+        return udpm_ports(self.url, len(self.cfg.spec.layout), self.cfg.spec.roster)
+
     def _set_loss(self, p: float) -> None:
         if self.ns is None:
             return
         if p > 0:
-            self.ns.set_loss(100 * p)
+            if self.mesh_mode:  # (its bridge drops copies, whatever their port)
+                self.ns.set_loss(100 * p)
+            else:
+                self.ns.set_loss(100 * p, self.lcm_ports)
         else:
             self.ns.clear_loss()
 

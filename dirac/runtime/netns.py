@@ -13,7 +13,6 @@ import shutil
 import subprocess
 
 LCM_PORT = 7667
-LCM_PORT_SPAN = 1000  # the ports from LCM_PORT a run's channels use (zone_ports: transport/ports.py)
 TABLE = "dirac"
 
 
@@ -74,18 +73,21 @@ class Namespace:
             raise NetnsError("no 'nft' command (nftables): make deps")
         run(self.prefix() + ["nft", "-f", "-"], input=script)
 
-    def set_loss(self, percent: float) -> None:
-        self.nft(loss_script(percent))
+    def set_loss(self, percent: float, ports: tuple[int, int] = (LCM_PORT, LCM_PORT)) -> None:
+        self.nft(loss_script(percent, ports))
 
     def clear_loss(self) -> None:
         self.nft(f"table inet {TABLE}\ndelete table inet {TABLE}\n")
 
 
-def loss_script(percent: float) -> str:
-    """nftables: drop ``percent`` % of LCM datagrams as they arrive, on every
-    port the run's channels use (input hook: a drop on output would fail
-    sendto with EPERM instead)."""
+def loss_script(percent: float, ports: tuple[int, int] = (LCM_PORT, LCM_PORT)) -> str:
+    """nftables: drop ``percent`` % of LCM datagrams as they arrive, on the
+    ports ``lo..hi`` the run's channels use (``launcher.lcm_ports``; input
+    hook: a drop on output would fail sendto with EPERM instead)."""
+    lo, hi = ports
+    if not 0 < lo <= hi <= 65535:
+        raise ValueError(f"not a UDP port range: {lo}-{hi}")
     return (f"table inet {TABLE}\ndelete table inet {TABLE}\n"
             f"table inet {TABLE} {{\n chain loss {{\n  type filter hook input priority 0; policy accept;\n"
-            f"  udp dport {LCM_PORT}-{LCM_PORT + LCM_PORT_SPAN - 1} numgen random mod 100 < {int(round(percent))} drop\n"
+            f"  udp dport {lo}-{hi} numgen random mod 100 < {int(round(percent))} drop\n"
             f" }}\n}}\n")

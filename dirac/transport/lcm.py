@@ -34,7 +34,7 @@ import lcm
 import dirac_msgs
 
 from .base import Received, Transport, TransportError
-from .ports import port_offset
+from .ports import offsets, port_offset
 
 FINGERPRINT_BYTES = 8
 
@@ -70,6 +70,19 @@ def zone_port_urls(url: str) -> Callable[[int], str] | None:
     base = int(port or 7667)
     rest = "&".join(f"{k}={v[0]}" for k, v in sorted(query.items()) if k != "zone_ports")
     return lambda off: f"udpm://{host}:{base + off}" + (f"?{rest}" if rest else "")
+
+
+def udpm_ports(url: str, zones: int, robots: int) -> tuple[int, int]:
+    """The lowest and highest UDP port a fleet of ``zones`` zones and ``robots``
+    robots uses on a udpm URL (every port of the plan with ``zone_ports=1``)."""
+    parts = urlsplit(url)
+    if parts.scheme != "udpm":
+        raise TransportError(f"not a udpm:// URL: {url!r}")
+    base = int(parts.netloc.partition(":")[2] or 7667)
+    hi = base + (max(offsets(zones, robots)) if zone_port_urls(url) else 0)
+    if hi > 65535:
+        raise TransportError(f"{zones} zones on {url!r} need ports {base}-{hi}, past 65535: a lower base port")
+    return base, hi
 
 
 class LcmTransport(Transport):

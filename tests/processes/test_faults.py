@@ -43,6 +43,17 @@ def test_loss_needs_isolation(tmp_path):
         launch(args)
 
 
+@pytest.mark.parametrize("extra", [["--lcm-url", "tcpq://127.0.0.1:7700"], ["--transport", "dds"]])
+def test_loss_is_refused_where_the_rule_would_not_reach(extra):
+    """The namespace drops datagrams on the run's LCM multicast ports: over
+    a TCP hub or over DDS the rule would drop nothing, so the run is refused
+    before a process starts."""
+    args = build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--faults", "loss=0.1",
+                                      "--isolate", *extra])
+    with pytest.raises(ValueError, match="loss is made on the LCM multicast ports"):
+        launch(args)
+
+
 @pytest.mark.parametrize("target, cut", [("robot0+robot1", "robots [0, 1] cut off"), ("zone0", "cut off")])
 def test_partition_cuts_traffic_and_heals(tmp_path, target, cut):
     """A few robots, or a whole zone (the robots standing in it at the cut), cut off and healed."""
