@@ -140,6 +140,24 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
             "by_topic": by_topic(run.agents.values(), n * max(1, s["ticks"]))}
 
 
+def machine_reference() -> dict:
+    """The speed of this machine on a fixed workload, so that runs on other
+    days (a shared machine's CPU varies: 2.2x between two sessions here)
+    compare: ``dirac sim`` of the 30-robot row in this process (the same
+    scenario and digest every time), in CPU us per robot-tick."""
+    from dirac.cli import build_parser
+    from dirac.cli.sim import scenario
+    from dirac.sim.fleet import FleetSim
+
+    args = build_parser().parse_args(["sim", "--paper", "--agents", "30", "--jobs", "60", "--seed", "0"])
+    cpu0 = time.process_time()
+    res = FleetSim(scenario(args, 0, None)).run()
+    cpu = time.process_time() - cpu0
+    ticks = int(res.summary["ticks"])
+    return {"scenario": "dirac sim --paper --agents 30 --jobs 60 --seed 0", "cpu_s": cpu, "ticks": ticks,
+            "us_per_robot_tick": 1e6 * cpu / (30 * max(1, ticks)), "digest": res.summary["digest"]}
+
+
 def by_topic(agents, robot_ticks: int) -> dict[str, list[float]]:
     """Topic (zone channels as ``Z*_TOPIC``) -> [sent, heard] per robot per
     tick, from the agents' bus counters: where a robot's traffic goes."""
@@ -273,8 +291,12 @@ def main(argv: list[str] | None = None) -> int:
     # the profile in a run of its own: the table is not measured with a
     # super-leader under cProfile (its figures are printed beside the profile)
     profiled = None if args.one_port or 30 not in counts else row(30, max(args.time_limit, 36.0), cores, profile=True)
+    ref = machine_reference()
     lines = table(rows)
-    print("\n".join(lines))
+    ref_line = (f"Machine reference (the same fixed workload every run): `{ref['scenario']}` in-process, "
+                f"{ref['cpu_s']:.2f} s CPU for {ref['ticks']} ticks, {ref['us_per_robot_tick']:.0f} us per robot-tick "
+                f"(digest {ref['digest'][:16]}).")
+    print("\n".join(lines) + "\n" + ref_line)
     load = Path("/proc/loadavg").read_text().split()[:3]
     if args.one_port:  # beside process.md, not over it
         md = ["# Robot processes, every channel on one multicast port (bench/process_bench.py --one-port)", "",
@@ -288,14 +310,14 @@ def main(argv: list[str] | None = None) -> int:
            "dirac/transport/ports.py; `--one-port` for the fleet on one port: process-one-port.md). "
            "A tick needs the world's step (its ceiling, 1000/step ticks/s) and the round's protocol."), "",
           f"{cores} cores; load average at the end {' '.join(load)} (the machine is shared).", "",
-          *lines, "", "## Traffic per robot per tick, by topic (the agents' bus counters; start-up included)", "",
+          ref_line, "", *lines, "", "## Traffic per robot per tick, by topic (the agents' bus counters; start-up included)", "",
           *topic_table(rows), "", "## Profile: robot 0 at 30 robots (tottime)", "",
           "A run of its own, not in the table"
           + (f": {profiled['ticks_per_s']:.2f} ticks/s, p50 {profiled['p50_ms']:.0f} ms, p99 {profiled['p99_ms']:.0f} ms"
              " with the super-leader under cProfile." if profiled and profiled["ticks_per_s"] else "."),
           "", "```", profile_text(), "```"]
     (OUT / "process.md").write_text("\n".join(md) + "\n")
-    (OUT / "process.json").write_text(json.dumps(rows, indent=1))
+    (OUT / "process.json").write_text(json.dumps({"rows": rows, "machine_reference": ref}, indent=1))
     plot(rows)
     return 0
 
