@@ -82,7 +82,7 @@ class Namespace:
 
 def loss_script(percent: float, ports: tuple[int, int] = (LCM_PORT, LCM_PORT)) -> str:
     """nftables: drop ``percent`` % of LCM datagrams as they arrive, on the
-    ports ``lo..hi`` the run's channels use (``launcher.lcm_ports``; input
+    ports ``lo..hi`` the run's channels use (``Launch._loss_ports``; input
     hook: a drop on output would fail sendto with EPERM instead)."""
     lo, hi = ports
     if not 0 < lo <= hi <= 65535:
