@@ -149,12 +149,13 @@ def machine_reference() -> dict:
     from dirac.cli.sim import scenario
     from dirac.sim.fleet import FleetSim
 
-    args = build_parser().parse_args(["sim", "--paper", "--agents", "30", "--jobs", "60", "--seed", "0"])
+    argv = ["sim", "--paper", "--agents", "30", "--jobs", "60", "--seed", "0"]
+    args = build_parser().parse_args(argv)
     cpu0 = time.process_time()
     res = FleetSim(scenario(args, 0, None)).run()
     cpu = time.process_time() - cpu0
     ticks = int(res.summary["ticks"])
-    return {"scenario": "dirac sim --paper --agents 30 --jobs 60 --seed 0", "cpu_s": cpu, "ticks": ticks,
+    return {"scenario": " ".join(["dirac", *argv]), "cpu_s": cpu, "ticks": ticks,
             "us_per_robot_tick": 1e6 * cpu / (30 * max(1, ticks)), "digest": res.summary["digest"]}
 
 

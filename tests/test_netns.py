@@ -20,10 +20,9 @@ def rule_ports(script: str) -> tuple[int, int]:
 
 @pytest.mark.parametrize("zones", [9, 132, 400])  # the paper's 3x3, the 10,000-robot layout, more
 def test_loss_covers_every_port_of_the_plan_and_no_other(zones):
-    lo, hi = rule_ports(loss_script(10, udpm_ports(ZONED, zones, 30)))
-    ports = [LCM_PORT + off for off in offsets(zones, robots=30)]
-    assert (lo, hi) == (min(ports), max(ports))
     script = loss_script(10, udpm_ports(ZONED, zones, 30))
+    ports = [LCM_PORT + off for off in offsets(zones, robots=30)]
+    assert rule_ports(script) == (min(ports), max(ports))
     assert "hook input" in script and "delete table inet dirac" in script
 
 

@@ -26,6 +26,11 @@ from ..sim.network import LinkModel
 SUPPORTED = ("crash", "crash-leader", "crash-super", "restart", "lossburst", "partition")
 
 
+def makes_loss(plan: FaultPlan) -> bool:
+    """The plan drops datagrams (nftables in the run's namespace)."""
+    return plan.link.loss > 0 or any(e.kind == "lossburst" for e in plan.events)
+
+
 def check_plan(plan: FaultPlan, isolated: bool) -> None:
     base = LinkModel()
     for name in ("dup", "reorder"):
@@ -39,8 +44,7 @@ def check_plan(plan: FaultPlan, isolated: bool) -> None:
         if ev.kind not in SUPPORTED:
             raise ValueError(f"--faults: {ev.kind} is not supported by dirac launch (supported: "
                              f"{', '.join(SUPPORTED)}, loss)")
-    needs_net = plan.link.loss > 0 or any(e.kind == "lossburst" for e in plan.events)
-    if needs_net and not isolated:
+    if makes_loss(plan) and not isolated:
         raise ValueError("--faults: loss is made with nftables inside the run's namespace: add --isolate")
 
 

@@ -26,7 +26,7 @@ from ..sim.faults import FaultPlan
 from ..transport import DEFAULT_URL, dds_url
 from ..transport.lcm import udpm_ports
 from .clock import ready_count, write_go
-from .faults import ProcessFaults, check_plan
+from .faults import ProcessFaults, check_plan, makes_loss
 from .hal_links import HalLinks
 from .mesh import UDPM_TTL1, Mesh
 from .netns import Namespace
@@ -202,8 +202,7 @@ class Launch:
     def _loss_ports(self) -> tuple[int, int] | None:
         """The UDP ports the namespace's loss rule covers: every port of the
         run's plan (a mesh drops copies on its bridge, whatever their port)."""
-        plan = self.cfg.faults
-        if self.mesh_mode or not (plan.link.loss > 0 or any(e.kind == "lossburst" for e in plan.events)):
+        if self.mesh_mode or not makes_loss(self.cfg.faults):
             return None
         if not self.url.startswith("udpm://") or self.cfg.transport != "lcm":
             raise ValueError("--faults: loss is made on the LCM multicast ports: with --transport lcm and a "

@@ -58,6 +58,12 @@ def exact(channel: str) -> str:
     return "^" + re.escape(channel) + "$"
 
 
+def udpm_base_port(url: str) -> tuple[str, int]:
+    """(group, port) of a udpm URL (LCM's default port when none is given)."""
+    host, _, port = urlsplit(url).netloc.partition(":")
+    return host, int(port or 7667)
+
+
 def zone_port_urls(url: str) -> Callable[[int], str] | None:
     """port offset -> its URL, for a ``zone_ports=1`` udpm URL; None otherwise."""
     parts = urlsplit(url)
@@ -66,8 +72,7 @@ def zone_port_urls(url: str) -> Callable[[int], str] | None:
         return None
     if parts.scheme != "udpm":
         raise TransportError(f"zone_ports is for udpm:// only: {url!r}")
-    host, _, port = parts.netloc.partition(":")
-    base = int(port or 7667)
+    host, base = udpm_base_port(url)
     rest = "&".join(f"{k}={v[0]}" for k, v in sorted(query.items()) if k != "zone_ports")
     return lambda off: f"udpm://{host}:{base + off}" + (f"?{rest}" if rest else "")
 
@@ -75,10 +80,9 @@ def zone_port_urls(url: str) -> Callable[[int], str] | None:
 def udpm_ports(url: str, zones: int, robots: int) -> tuple[int, int]:
     """The lowest and highest UDP port a fleet of ``zones`` zones and ``robots``
     robots uses on a udpm URL (every port of the plan with ``zone_ports=1``)."""
-    parts = urlsplit(url)
-    if parts.scheme != "udpm":
+    if urlsplit(url).scheme != "udpm":
         raise TransportError(f"not a udpm:// URL: {url!r}")
-    base = int(parts.netloc.partition(":")[2] or 7667)
+    base = udpm_base_port(url)[1]
     hi = base + (max(offsets(zones, robots)) if zone_port_urls(url) else 0)
     if hi > 65535:
         raise TransportError(f"{zones} zones on {url!r} need ports {base}-{hi}, past 65535: a lower base port")
