@@ -27,7 +27,7 @@ def test_loss_covers_every_port_of_the_plan_and_no_other(zones):
 
 
 def test_loss_follows_the_urls_base_port():
-    assert udpm_ports("udpm://239.255.76.67:9000?ttl=0&zone_ports=1", 9, 30) == (9000, 9000 + 12 + 3 * 9 - 1)
+    assert udpm_ports("udpm://239.255.76.67:9000?ttl=0&zone_ports=1", 9, 30) == (9000, 9000 + 132 + 3 * 9 - 1)
     assert udpm_ports("udpm://239.255.76.67:9000?ttl=0", 9, 30) == (9000, 9000)  # one port
     assert udpm_ports("udpm://239.255.76.67?ttl=0", 9, 30) == (LCM_PORT, LCM_PORT)
 

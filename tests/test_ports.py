@@ -9,10 +9,10 @@ def test_each_channel_on_its_audiences_port():
     assert [port_offset(c) for c in ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_SUPER_VOTE")] == [1, 1, 1]
     assert [port_offset(c) for c in ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS")] == [2, 2, 2]
     assert port_offset("DIRAC_HAL_CMD") == 3
-    assert [port_offset(f"DIRAC_HAL_FB_{r}") for r in (0, 7, 8, 13)] == [4, 11, 4, 9]
-    assert [port_offset(zone_channel(4, t)) for t in ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")] == [24, 24, 24]
-    assert [port_offset(zone_channel(4, t)) for t in ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOBS")] == [25] * 4
-    assert port_offset(zone_channel(4, "ROUND_DONE")) == 26 == zone_offset(4, 2)
+    assert [port_offset(f"DIRAC_HAL_FB_{r}") for r in (0, 7, 8, 127, 128, 131)] == [4, 11, 12, 131, 4, 7]
+    assert [port_offset(zone_channel(4, t)) for t in ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")] == [144, 144, 144]
+    assert [port_offset(zone_channel(4, t)) for t in ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOBS")] == [145] * 4
+    assert port_offset(zone_channel(4, "ROUND_DONE")) == 146 == zone_offset(4, 2)
     assert port_offset("SOMETHING_ELSE") == 0 and port_offset("DIRAC_Zx_TICK") == 0
 
 
@@ -26,9 +26,9 @@ def test_a_plain_member_hears_no_port_of_what_goes_to_a_leader_the_super_or_the_
 
 
 def test_offsets_list_every_port_once():
-    assert offsets(2, robots=3) == [0, 1, 2, 3, 4, 5, 6, 12, 13, 14, 15, 16, 17]
+    assert offsets(2, robots=3) == [0, 1, 2, 3, 4, 5, 6, 132, 133, 134, 135, 136, 137]
     got = offsets(9, robots=30)
-    assert len(got) == len(set(got)) == 12 + 27 and got == sorted(got)
+    assert len(got) == len(set(got)) == 4 + 30 + 27 and got == sorted(got)
     chans = [*GLOBAL_TOPICS, "DIRAC_HAL_CMD", *(f"DIRAC_HAL_FB_{r}" for r in range(30)),
              *(zone_channel(z, t) for z in range(9) for t in ZONE_TOPICS)]
     assert {port_offset(c) for c in chans} == set(got)

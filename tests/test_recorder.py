@@ -25,7 +25,7 @@ def test_one_url_without_zone_ports_else_every_port_of_the_plan():
     assert logger_urls("udpm://239.255.76.67:7667?ttl=0", 9) == ["udpm://239.255.76.67:7667?ttl=0"]
     assert logger_urls("tcpq://127.0.0.1:7700", 9) == ["tcpq://127.0.0.1:7700"]
     urls = logger_urls("udpm://239.255.76.67:7667?ttl=0&zone_ports=1", 2)
-    assert urls == [f"udpm://239.255.76.67:{p}?ttl=0" for p in range(7667, 7667 + 12 + 2 * 3)]
+    assert urls == [f"udpm://239.255.76.67:{p}?ttl=0" for p in range(7667, 7667 + 4 + 128 + 2 * 3)]
 
 
 def test_parts_merge_in_receive_time_order_ties_by_part_then_own_order(tmp_path):

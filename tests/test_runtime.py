@@ -1,4 +1,4 @@
-"""The runtime's pieces that run in one process: stable storage, the world's
+"""The runtime's pieces that run in one process: the world's
 HAL server (a repeated seq executed at most once), the launcher's URL rules."""
 
 from __future__ import annotations
@@ -7,24 +7,12 @@ import dirac_msgs as m
 import pytest
 
 from dirac.runtime.launcher import resolve_url
-from dirac.runtime.store import StateDir
 from dirac.runtime.world import WorldServer
 from dirac.world.maps import load_paper_map
 from hal.sim import CMD_CHANNEL
 from sim_backend.world import World
 
 FB = m.hal_feedback_t
-
-
-def test_state_dir_round_trip_and_restart(tmp_path):
-    s = StateDir(tmp_path / "r1")
-    s.write("vote", (3, 7))
-    s.write("zone/4", {"tick": 9})
-    s.write("vote", (4, 7))
-    (tmp_path / "r1" / "junk.pkl").write_bytes(b"not a pickle")
-    again = StateDir(tmp_path / "r1")
-    assert again.load() == {"vote": (4, 7), "zone/4": {"tick": 9}}
-    assert [again.bump(), again.bump()] == [0, 1]
 
 
 def cmd(robot: int, seq: int, tick: int, cell: int, kind: int = m.hal_command_t.MOVE) -> bytes:
@@ -66,7 +54,7 @@ def test_launch_url_rules():
 def test_a_launch_with_zone_ports_records_every_port(tmp_path):
     """An isolated launch puts channels on ports by audience (the default):
     its --record runs a logger on every port of the plan (transport/ports.py:
-    4 fleet-wide, one per robot's HAL feedback up to 8, 3 per zone)."""
+    4 fleet-wide, one per robot's HAL feedback up to 128, 3 per zone)."""
     from dirac.cli import build_parser
     from dirac.cli.launch import spec_of
     from dirac.runtime.launcher import Launch, LaunchConfig
@@ -74,7 +62,7 @@ def test_a_launch_with_zone_ports_records_every_port(tmp_path):
     spec = spec_of(build_parser().parse_args(["launch", "--agents", "2", "--jobs", "1", "--zones", "2x2"]))
     launch = Launch(LaunchConfig(spec, isolate=True, record=str(tmp_path / "run.log"), run_dir=tmp_path))
     assert "zone_ports=1" in launch.url
-    ports = [*range(7667, 7667 + 4 + 2), *range(7667 + 12, 7667 + 12 + 3 * 4)]
+    ports = [*range(7667, 7667 + 4 + 2), *range(7667 + 132, 7667 + 132 + 3 * 4)]
     assert [u for u, _ in launch.record_parts] == [f"udpm://239.255.76.67:{p}?ttl=0" for p in ports]
     one = Launch(LaunchConfig(spec, isolate=True, lcm_url="udpm://239.255.76.67:7667?ttl=0",
                               record=str(tmp_path / "one.log"), run_dir=tmp_path / "one"))

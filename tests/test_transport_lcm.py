@@ -196,7 +196,7 @@ def test_zone_ports_put_channels_on_their_audiences_ports():
     assert run.returncode == 0, run.stderr
     a, b, plain, a_ports, b_ports, pub_ports, before, after = run.stdout.strip().split("|")
     assert a == "['DIRAC_LEADER', 'DIRAC_Z3_TICK_ACK']" and b == "['DIRAC_Z4_SNAPSHOT']" and plain == "[]"
-    z3_leader, z4_members = 12 + 3 * 3 + 1, 12 + 3 * 4  # transport/ports.py
+    z3_leader, z4_members = 132 + 3 * 3 + 1, 132 + 3 * 4  # transport/ports.py
     assert a_ports == f"[0, {z3_leader}]" and b_ports == "[]" and pub_ports == "[]"
     assert before == str([7667, 7667 + z3_leader, 7667 + z4_members])  # (plain's socket is on 7667 too)
     assert after == str([7667, 7667 + z3_leader])

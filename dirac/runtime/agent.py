@@ -50,7 +50,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--config", required=True, help="scenario JSON/TOML (roster, zones, protocol knobs)")
     p.add_argument("--run-dir", default=".", help="start barrier and reports (default .)")
     p.add_argument("--state-dir", help="stable storage (default RUN_DIR/state/robot-N)")
-    p.add_argument("--no-fsync", action="store_true", help="persist without fsync (a kill -9 loses nothing)")
+    p.add_argument("--no-fsync", action="store_true", help="persist without fdatasync (a kill -9 loses nothing; a power cut may)")
     p.add_argument("--go-timeout", type=float, default=300.0)
     return p
 
@@ -92,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     rt.apply(node.start(rt.clock.now()))
     profiled(rt, args.id)
     dump(run_dir / f"{name}.pkl", report(node, rt))
+    store.close()
     hal.close()
     bus.close()
     return 0

@@ -19,12 +19,12 @@ from typing import NamedTuple
 import lcm
 
 from ..transport.lcm import zone_port_urls
-from ..transport.ports import offsets
+from ..transport.ports import HAL_FB_PORTS, offsets
 
 EVENT_HEADER = 28  # an lcm log event: sync word, number, time, channel and data lengths
 
 
-def logger_urls(url: str, zones: int, robots: int = 8) -> list[str]:
+def logger_urls(url: str, zones: int, robots: int = HAL_FB_PORTS) -> list[str]:
     """The URLs whose traffic makes up the run: ``url`` itself, or with
     zone ports every port of the plan for ``zones`` zones and ``robots`` robots."""
     at = zone_port_urls(url)

@@ -11,21 +11,25 @@ process's LCM thread. So a channel's port is chosen by who listens to it
     1       DIRAC_ZONE_SUMMARY, DIRAC_ELECTION, DIRAC_SUPER_VOTE the super-leader (and candidates)
     2       DIRAC_JOB_ACK, DIRAC_JOB_DONE, DIRAC_ASSIGNMENTS    the job controller
     3       DIRAC_HAL_CMD                                     the world
-    4+r%8   DIRAC_HAL_FB_<r>                                  robot r (and 1 in 8 of the others)
-    12+3Z   zone Z, to its members: GLOBAL_TICK, SNAPSHOT, RESYNC
-    13+3Z   zone Z, to its leader: DB_UPDATE, STATE_ACK, TICK_ACK, JOIN, ...
-    14+3Z   zone Z's ROUND_DONE                               the neighbouring zones' leaders
+    4+r%128 DIRAC_HAL_FB_<r>                                  robot r (a fleet past 128: 1 in 128 of the others)
+    132+3Z  zone Z, to its members: GLOBAL_TICK, SNAPSHOT, RESYNC
+    133+3Z  zone Z, to its leader: DB_UPDATE, STATE_ACK, TICK_ACK, JOIN, ...
+    134+3Z  zone Z's ROUND_DONE                               the neighbouring zones' leaders
 
 Offsets are from the URL's port. Measured at 30 robot processes before
 this plan (one port per zone, the rest on the URL's): 463,605 datagrams
 delivered to sockets for 25,808 handed to a robot, 18 to 1 (``/proc/net/snmp``
-in the run's namespace).
+in the run's namespace). The world's move feedback on 8 ports (1 robot in 8
+hearing each robot's) cost a 100-robot fleet half its deliveries: 5,220 a round
+for 1,341 sent, 2,647 with a port per robot, and 1.68 ticks/s became 2.44
+(bench/process_bench.py, 20 ms step): a datagram no one handles still wakes
+LCM's receive thread.
 """
 
 from __future__ import annotations
 
 FLEET, TO_SUPER, TO_CONTROLLER, HAL_CMD = 0, 1, 2, 3
-HAL_FB_BASE, HAL_FB_PORTS = 4, 8
+HAL_FB_BASE, HAL_FB_PORTS = 4, 128
 ZONE_BASE = HAL_FB_BASE + HAL_FB_PORTS
 TO_MEMBERS, TO_LEADER, BETWEEN_LEADERS = 0, 1, 2
 PER_ZONE = 3
