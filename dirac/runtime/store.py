@@ -85,6 +85,12 @@ class StateDir:
                 f.flush()
                 os.fsync(f.fileno())
         os.replace(tmp, target)
+        if self.fsync:  # the rename itself, past a power cut
+            dfd = os.open(self.path, os.O_RDONLY)
+            try:
+                os.fsync(dfd)
+            finally:
+                os.close(dfd)
 
     def load(self) -> dict[str, object]:
         """Every key's latest value; a file with no valid record is skipped."""
