@@ -1,12 +1,16 @@
 """The runtime's pieces that run in one process: the world's
-HAL server (a repeated seq executed at most once), the launcher's URL rules."""
+HAL server (a repeated seq executed at most once), the launcher's URL rules,
+a status file rewritten in place."""
 
 from __future__ import annotations
+
+import json
 
 import dirac_msgs as m
 import pytest
 
 from dirac.runtime.launcher import resolve_url
+from dirac.runtime.loop import InPlace
 from dirac.runtime.world import WorldServer
 from dirac.world.maps import load_paper_map
 from hal.sim import CMD_CHANNEL
@@ -102,3 +106,13 @@ def test_a_batchs_subscriptions_take_effect_before_its_messages_go_out():
     got = bus.receive(0.5)
     assert [(r.channel, m.tick_t.decode(r.data).tick) for r in got] == [("DIRAC_Z0_GLOBAL_TICK", 7)]
     bus.close()
+
+
+def test_a_status_rewritten_in_place_reads_as_the_latest(tmp_path):
+    f = tmp_path / "agent-3.status.json"
+    f.write_text("stale from a run before")
+    st = InPlace(f)
+    for obj in ({"tick": 9, "leads": [1, 2, 3]}, {"tick": 10}, {"tick": 11, "leads": []}):
+        st.write(json.dumps(obj).encode())
+        assert json.loads(f.read_text()) == obj
+    assert f.stat().st_size == len(json.dumps({"tick": 9, "leads": [1, 2, 3]}))

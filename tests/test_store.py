@@ -57,8 +57,7 @@ def test_a_restart_writes_beside_the_newest_not_over_it(tmp_path):
     again = StateDir(tmp_path)
     again.write("vote", 3)
     again.close()
-    assert [(seq, v) for seq, v in records((tmp_path / "vote.slots").read_bytes())][0][0] == 3
-    assert sorted(seq for seq, _ in records((tmp_path / "vote.slots").read_bytes())) == [2, 3]
+    assert [seq for seq, _ in records((tmp_path / "vote.slots").read_bytes())] == [3, 2]
     assert StateDir(tmp_path).load() == {"vote": 3}
 
 

@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     node = None if incarnation else build_node(args, spec, hal.pose(), stable, incarnation, 0.0)
     name = f"agent-{args.id}"
     rt = Runtime(name, node, bus, Clock(), hal=hal, store=store, status_path=run_dir / f"{name}.status.json",
-                 describe=lambda: _describe(rt.machine, hal))
+                 describe=lambda: _describe(rt.machine, hal), status_in_place=True)
     rt.install_signals()
     mark_ready(run_dir, name)
     rt.clock = Clock(wait_go(run_dir, args.go_timeout, lambda: rt.stopping))

@@ -49,10 +49,12 @@ class Counters:
 class Runtime:
     def __init__(self, name: str, machine: Machine, bus: Transport, clock: Clock, *, hal=None,
                  store: StateDir | None = None, status_path: Path | None = None,
-                 status_every_s: float = 1.0, describe: Callable[[], dict] | None = None) -> None:
+                 status_every_s: float = 1.0, describe: Callable[[], dict] | None = None,
+                 status_in_place: bool = False) -> None:
         self.name, self.machine, self.bus, self.clock = name, machine, bus, clock
         self.hal, self.store = hal, store
         self.status_path, self.status_every_s = status_path, status_every_s
+        self.status_file = InPlace(status_path) if status_path is not None and status_in_place else None
         self.describe = describe or (lambda: {})
         self.n = Counters()
         self.stopping = False
@@ -156,8 +158,27 @@ class Runtime:
         s = self.status()
         line = " ".join(f"{k}={v}" for k, v in s.items() if k not in ("name", "pid"))
         print(f"[{self.name}] {line}", file=sys.stderr, flush=True)
-        if self.status_path is not None:
+        if self.status_file is not None:
+            self.status_file.write(json.dumps(s, default=str).encode())
+        elif self.status_path is not None:
             write_json(self.status_path, s)
+
+
+class InPlace:
+    """A file rewritten in place: one ``pwrite`` at offset 0, padded with
+    spaces to the longest text before it (JSON allows them), so no
+    truncate or rename: a robot's status each second, which as a temp file
+    and rename cost a sixth of a plain robot's CPU at 100 robot processes
+    on one disk. A reader may see a torn text (it retries: launcher._read)."""
+
+    def __init__(self, path: Path) -> None:
+        self.fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.size = 0
+
+    def write(self, data: bytes) -> None:
+        pad = self.size - len(data)
+        os.pwrite(self.fd, data + b" " * pad if pad > 0 else data, 0)
+        self.size = max(self.size, len(data))
 
 
 def write_json(path: Path, obj: dict) -> None:
