@@ -8,7 +8,8 @@ map, 3x3 zones), beside the floor measured in the same run:
 (one-way hop: half the median round trip of a ping-pong between two
 processes in a private namespace; CPU: the agents' own user+system time
 over the run / ticks). Targets: >= 10 ticks/s at 30 robots, >= 2 at 100,
-p99 <= 3x the floor at 30. The floor leaves out the move, which a round
+p99 <= 3x the floor at 30, each judged on the median of 3 runs (a shared
+machine's speed varies from run to run). The floor leaves out the move, which a round
 waits for: with the paper's 100 ms step, 10 ticks/s is the ceiling itself.
 So two more rows give the robots a 20 ms step (and pace idle rounds as
 fast): what the protocol costs when the robots are not the limit. Writes
@@ -42,6 +43,9 @@ ROWS = (5, 10, 20, 30, 60, 100)
 # what the protocol itself costs.
 STEP_MS, FAST_STEP_MS, FAST_ROWS = 100.0, 20.0, (30, 100)
 TARGETS = {30: 10.0, 100: 2.0}
+# a row with a target runs this many times and is judged on its median run:
+# one run on this shared machine ranged 1.86 to 2.72 ticks/s at 100 robots
+REPEAT = 3
 
 PING = textwrap.dedent("""
     import sys, time
@@ -140,6 +144,14 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
             "by_topic": by_topic(run.agents.values(), n * max(1, s["ticks"]))}
 
 
+def median_run(runs: list[dict]) -> dict:
+    """The run of median ticks/s, with every run's ticks/s and p99 beside it."""
+    ok = sorted((r for r in runs if r["ticks_per_s"] is not None), key=lambda r: r["ticks_per_s"])
+    mid = dict(ok[(len(ok) - 1) // 2] if ok else runs[0])
+    mid["runs"] = [{"ticks_per_s": r["ticks_per_s"], "p99_ms": r["p99_ms"], "digest": r["digest"]} for r in runs]
+    return mid
+
+
 def machine_reference() -> dict:
     """The speed of this machine on a fixed workload, so that runs on other
     days (a shared machine's CPU varies: 2.2x between two sessions here)
@@ -218,7 +230,11 @@ def table(rows: list[dict]) -> list[str]:
     for r in rows:
         ok = verdict(r)
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"
-        lines.append(f"| {r['robots']} | {r['step_ms']:g} | {r['ceiling_per_s']:g} | {r['ticks']} | {f(r['ticks_per_s'], 2)} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
+        tps = f(r["ticks_per_s"], 2)
+        if len(r.get("runs", ())) > 1:  # the median run, and the spread of all
+            got = sorted(x["ticks_per_s"] or 0.0 for x in r["runs"])
+            tps += f" ({got[0]:.2f}-{got[-1]:.2f}, {len(got)} runs)"
+        lines.append(f"| {r['robots']} | {r['step_ms']:g} | {r['ceiling_per_s']:g} | {r['ticks']} | {tps} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
                      f"{f(r['floor_ms'])} | {f(r['p99_ms'] / r['floor_ms'] if r['p99_ms'] else None, 2)} | "
                      f"{f(r['hop_ms'], 3)} | {f(r['cpu_per_round_ms'])} | {f(r['msg_per_robot_tick'])} | {r['jobs_done']}/{r['jobs']} | "
                      f"{r['collisions']} | {ok} |")
@@ -271,6 +287,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rows", help="comma-separated robot counts")
     ap.add_argument("--time-limit", type=float, default=40.0, help="per row, at least 1.2 s per robot")
     ap.add_argument("--no-fast", action="store_true", help=f"without the {FAST_STEP_MS:g} ms step rows")
+    ap.add_argument("--repeat", type=int, default=REPEAT,
+                    help=f"runs of each row with a target, judged on the median (default {REPEAT})")
     ap.add_argument("--one-port", action="store_true",
                     help="every channel on one multicast port, not each on the port of its audience (the launch "
                          "default, zone_ports=1: dirac/transport/ports.py); writes process-one-port.*")
@@ -286,7 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     for n, step in plan:
         t0 = time.perf_counter()
         limit = max(args.time_limit, 1.2 * n)  # 100 processes take ~40 s of the 2 cores to start
-        rows.append(row(n, limit, cores, profile=False, step_ms=step, lcm_url=ONE_PORT_URL if args.one_port else None))
+        runs = [row(n, limit, cores, profile=False, step_ms=step, lcm_url=ONE_PORT_URL if args.one_port else None)
+                for _ in range(max(1, args.repeat) if n in TARGETS else 1)]
+        rows.append(median_run(runs))
         print(f"process_bench: {n} robots, {step:g} ms step, done in {time.perf_counter() - t0:.0f} s: {rows[-1]}",
               file=sys.stderr)
     # the profile in a run of its own: the table is not measured with a
