@@ -169,7 +169,8 @@ class InPlace:
     spaces to the longest text before it (JSON allows them), so no
     truncate or rename: a robot's status each second, which as a temp file
     and rename cost a sixth of a plain robot's CPU at 100 robot processes
-    on one disk. A reader may see a torn text (it retries: launcher._read)."""
+    on one disk. A reader may see a torn text, and reads again (the launcher
+    decides on the world's and the controller's status, which stay atomic)."""
 
     def __init__(self, path: Path) -> None:
         self.fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
