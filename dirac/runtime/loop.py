@@ -24,7 +24,7 @@ from typing import Callable, Protocol
 from ..protocol.io import Move, Persist, Publish, Subscribe, Unsubscribe
 from ..transport import Transport
 from .clock import Clock
-from .store import StateDir
+from .store import StateDir, replace_atomically
 
 MAX_WAIT_S = 0.1  # a pass at least this often: signals, status, stop conditions
 SPIN_LIMIT = 1000  # on_timer calls in a row whose deadline does not move: back off 1 ms
@@ -183,6 +183,4 @@ class InPlace:
 
 
 def write_json(path: Path, obj: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, default=str))
-    os.replace(tmp, path)
+    replace_atomically(path, json.dumps(obj, default=str).encode(), fsync=False)

@@ -46,7 +46,7 @@ class StateDir:
         seq += 1
         rec = HEAD.pack(MAGIC, seq, len(payload), zlib.crc32(payload)) + payload
         if len(rec) > slot:
-            self._grow(key, fd, rec)
+            self._grow(key, fd, rec, seq)
         else:
             os.pwrite(fd, rec, (seq & 1) * slot)
             if self.fsync:
@@ -61,16 +61,15 @@ class StateDir:
             self._replace(target, bytes(2 * MIN_SLOT))
         fd = os.open(target, os.O_RDWR)
         size = os.fstat(fd).st_size
-        best = newest(os.pread(fd, size, 0))
-        entry = (fd, size // 2, best[0] if best else 0)
+        got = records(os.pread(fd, size, 0))
+        entry = (fd, size // 2, got[0][0] if got else 0)
         self._open[key] = entry
         return entry
 
-    def _grow(self, key: str, fd: int, rec: bytes) -> None:
+    def _grow(self, key: str, fd: int, rec: bytes, seq: int) -> None:
         """Slots too small for ``rec``: a new file, the record in its slot."""
         os.close(fd)
         slot = max(MIN_SLOT, 1 << (2 * len(rec) - 1).bit_length())
-        seq = HEAD.unpack_from(rec)[1]
         body = bytearray(2 * slot)
         body[(seq & 1) * slot:(seq & 1) * slot + len(rec)] = rec
         target = self._file(key)
@@ -78,13 +77,7 @@ class StateDir:
         self._open[key] = (os.open(target, os.O_RDWR), slot, seq)
 
     def _replace(self, target: Path, body: bytes) -> None:
-        tmp = target.with_name(target.name + ".tmp")
-        with open(tmp, "wb") as f:
-            f.write(body)
-            if self.fsync:
-                f.flush()
-                os.fsync(f.fileno())
-        os.replace(tmp, target)
+        replace_atomically(target, body, self.fsync)
         if self.fsync:  # the rename itself, past a power cut
             dfd = os.open(self.path, os.O_RDONLY)
             try:
@@ -105,9 +98,7 @@ class StateDir:
         """A counter kept beside the state (how many times this robot started before)."""
         f = self.path / name
         n = int(f.read_text()) + 1 if f.exists() else 0
-        tmp = f.with_name(name + ".tmp")
-        tmp.write_text(str(n))
-        os.replace(tmp, f)
+        replace_atomically(f, str(n).encode(), fsync=False)
         return n
 
     def close(self) -> None:
@@ -129,11 +120,6 @@ def records(body: bytes) -> list[tuple[int, bytes]]:
     return sorted(out, reverse=True)
 
 
-def newest(body: bytes) -> tuple[int, bytes] | None:
-    got = records(body)
-    return got[0] if got else None
-
-
 def candidates(body: bytes):
     """(sequence, value) of each record that unpickles, newest first."""
     for seq, payload in records(body):
@@ -143,10 +129,17 @@ def candidates(body: bytes):
             continue
 
 
-def dump(path: str | Path, value: object) -> None:
-    """An atomic pickle of ``value`` (a process's end-of-run report)."""
-    path = Path(path)
+def replace_atomically(path: Path, body: bytes, fsync: bool) -> None:
+    """``path`` holds ``body`` or what it held before, never part of it (temp file, rename)."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
-        pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)
+        f.write(body)
+        if fsync:
+            f.flush()
+            os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def dump(path: str | Path, value: object) -> None:
+    """An atomic pickle of ``value`` (a process's end-of-run report)."""
+    replace_atomically(Path(path), pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL), fsync=False)
