@@ -24,7 +24,7 @@ from ..world.grid import Cell, Grid
 from ..world.zones import ZoneLayout
 from . import snapshot as snap_mod
 from .config import ProtocolConfig
-from .io import Output, Persist, publish
+from .io import Output, Persist, Publish, publish
 from .leader_members import COLLECT, EXECUTE, RECOVER, WAIT, Membership
 from .leader_recovery import FLOOR_WAIT_BEATS, Recovery, latest_members
 from .snapshot import Blocked
@@ -181,7 +181,7 @@ class ZoneLeader(Recovery, Membership):
             self.absent.pop(r, None)
         self.jobs.heard(self.states)
         out = self.jobs.step(z, listed, k)
-        self.snapshot = snap_mod.build(
+        self.snapshot, data = snap_mod.build_sealed(
             self.zone, self.me, self.term, k, listed.values(), z.pool.values(), z.assigned.values(),
             blocked, z.declared, [(j, r, t) for j, (r, t) in z.done.items() if t >= k - self.cfg.done_keep],
         )
@@ -192,7 +192,7 @@ class ZoneLeader(Recovery, Membership):
         self.resend_at = now + self.cfg.retransmit_ms
         self.stats["rounds"] += 1
         self.state_acks: set[int] = set()
-        self._snapshot_out = publish(self._ch("SNAPSHOT"), self.snapshot)  # encoded once
+        self._snapshot_out = Publish(self._ch("SNAPSHOT"), data)  # encoded once, with its digest
         out += [Persist(f"zone/{self.zone}", self.snapshot), self._snapshot_out]  # written, then sent
         if not listed:  # nobody to wait for
             out += self._complete(now, False)

@@ -11,21 +11,49 @@ import dirac_msgs as m
 from ..world.grid import Cell
 
 
+DIGEST_BYTES = 32  # the digest is the encoding's last field: its last 32 bytes
+_ZERO = bytes(DIGEST_BYTES)
+
+
 def digest_of(snap: m.zone_snapshot_t) -> bytes:
-    """SHA-256 over the canonical encoding of everything but the digest."""
+    """SHA-256 over the canonical encoding with the digest zeroed (the
+    fingerprint and every field before it, then 32 zero bytes)."""
     saved = snap.digest
-    snap.digest = bytes(32)
+    snap.digest = _ZERO
     d = hashlib.sha256(snap.encode()).digest()
     snap.digest = saved
     return d
 
 
-def seal(snap: m.zone_snapshot_t) -> m.zone_snapshot_t:
-    snap.digest = digest_of(snap)
-    return snap
+def wire_digest(data: bytes) -> bytes:
+    """``digest_of`` the snapshot ``data`` encodes, from the bytes alone."""
+    h = hashlib.sha256(memoryview(data)[:-DIGEST_BYTES])
+    h.update(_ZERO)
+    return h.digest()
+
+
+def seal(snap: m.zone_snapshot_t) -> bytes:
+    """Set the digest; the sealed snapshot's encoding (one encode for both)."""
+    snap.digest = _ZERO
+    data = snap.encode()
+    snap.digest = d = hashlib.sha256(data).digest()
+    return data[:-DIGEST_BYTES] + d
 
 
 _verified: "OrderedDict[int, m.zone_snapshot_t]" = OrderedDict()
+
+
+def _vouch(snap: m.zone_snapshot_t) -> None:
+    _verified[id(snap)] = snap
+    while len(_verified) > 4096:
+        _verified.popitem(last=False)
+
+
+def decoded(snap: m.zone_snapshot_t, data: bytes) -> None:
+    """``snap`` was decoded from exactly ``data``: if the digest matches, it
+    is intact, known from the bytes without encoding it again."""
+    if len(data) >= DIGEST_BYTES and snap.digest == wire_digest(data):
+        _vouch(snap)
 
 
 def intact(snap: m.zone_snapshot_t) -> bool:
@@ -37,9 +65,7 @@ def intact(snap: m.zone_snapshot_t) -> bool:
         return True
     if snap.digest != digest_of(snap):
         return False
-    _verified[key] = snap
-    while len(_verified) > 4096:
-        _verified.popitem(last=False)
+    _vouch(snap)
     return True
 
 
@@ -63,18 +89,28 @@ def listed(snap: m.zone_snapshot_t) -> dict[int, m.agent_state_t]:
     return by_robot
 
 
+class Sealed(NamedTuple):
+    snapshot: m.zone_snapshot_t
+    data: bytes  # its encoding
+
+
 class Blocked(NamedTuple):
     robot: int
     cell: Cell
 
 
-def build(
+def build(*args, **kwargs) -> m.zone_snapshot_t:
+    """The sealed snapshot of ``build_sealed``."""
+    return build_sealed(*args, **kwargs).snapshot
+
+
+def build_sealed(
     zone: int, leader: int, term: int, tick: int,
     states: Iterable[m.agent_state_t], jobs: Iterable[m.job_t],
     assignments: Iterable[m.job_assignment_t], blocked: Iterable[Blocked],
     declared: Iterable[int], done: Iterable[tuple[int, int, int]],
-) -> m.zone_snapshot_t:
-    """A sealed snapshot; every list in canonical (sorted) order."""
+) -> Sealed:
+    """A sealed snapshot, every list in canonical (sorted) order, and its encoding."""
     s = m.zone_snapshot_t()
     s.zone, s.leader_id, s.term, s.tick = zone, leader, term, tick
     s.states = sorted(states, key=lambda a: a.robot_id)
@@ -87,7 +123,7 @@ def build(
     s.done_jobs, s.done_robots, s.done_ticks = [x[0] for x in d], [x[1] for x in d], [x[2] for x in d]
     s.n_states, s.n_jobs, s.n_assignments = len(s.states), len(s.jobs), len(s.assignments)
     s.n_dead, s.n_declared, s.n_done = len(s.dead), len(s.declared), len(s.done_jobs)
-    return seal(s)
+    return Sealed(s, seal(s))
 
 
 def blocked_cells(snap: m.zone_snapshot_t) -> frozenset[Cell]:

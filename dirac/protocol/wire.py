@@ -18,6 +18,10 @@ from typing import Any
 
 import dirac_msgs as m
 
+from . import fastcodec, snapshot
+
+fastcodec.install()  # lcm-gen's bytes, fewer calls
+
 # Per-zone topics and the type each carries.
 ZONE_TOPICS: dict[str, type] = {
     "GLOBAL_TICK": m.tick_t,
@@ -144,6 +148,8 @@ def decode(channel: str, data: bytes) -> Any:
         raise DecodeError(f"{channel}: {cls.__name__}: {e}") from None
     if not exact:
         raise DecodeError(f"{channel}: {cls.__name__}: {len(data)} bytes do not re-encode exactly")
+    if cls is m.zone_snapshot_t:
+        snapshot.decoded(msg, data)  # its digest checked on the bytes, once
     return msg
 
 
