@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from breakdown import Stopwatch, stopwatch
 from common import (
     report_exception,
     DEFAULT_DATA,
@@ -84,6 +85,8 @@ PROGRESS_EVERY_S = 20.0
 
 TARGET_TICKS_PER_S = 1.0  # at 10,000 robots
 TARGET_GROWTH = 1.5  # per-robot cost, 10,000 robots vs 100
+BREAKDOWN = 1000  # robots in the row run again with a stopwatch on each part (--breakdown)
+BREAKDOWN_TICKS, QUICK_BREAKDOWN_TICKS = 20, 5
 SAFETY = ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits", "two_supers_in_a_term")
 
 
@@ -199,7 +202,50 @@ class TickPrinter:
               file=sys.stderr, flush=True)
 
 
-def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Record:
+@dataclass
+class Breakdown:
+    record: Record
+    rows: list[tuple[str, float, float]]  # (part, us per robot-tick, calls per robot-tick)
+
+
+def run_breakdown(grid: Grid, n: int, ticks: int, seed: int) -> Breakdown:
+    """The row of ``n`` robots again, each part of the work timed after the first move (breakdown.py)."""
+    with stopwatch() as watch:
+        rec = run_one(grid, n, ticks, seed, None, on_tick=lambda sim: _switch(watch, sim))
+    robot_ticks = (rec.ticks or 0) * n
+    return Breakdown(rec, watch.rows(rec.steady_s or 0.0, robot_ticks) if robot_ticks else [])
+
+
+def _switch(watch: Stopwatch, sim: TimedSim) -> None:
+    watch.on = sim.first_move is not None
+
+
+def breakdown_lines(b: Breakdown, records: Sequence[Record]) -> list[str]:
+    r = b.record
+    if r.status == "error" or not b.rows:
+        return [f"The {r.robots}-robot row with a stopwatch failed: {r.error or 'no ticks'}."]
+    timed = next((x.us_per_robot_tick for x in records if x.robots == r.robots and x.ticks == r.ticks), None)
+    budget = 1e6 / (TARGET_TICKS_PER_S * 10000)
+    rows = [[part, fmt(us, 1), fmt(100 * us / r.us_per_robot_tick, 1), fmt(calls, 2) if calls == calls else None,
+             fmt(us / calls, 1) if calls == calls and calls else None] for part, us, calls in b.rows]
+    rows.append(["total (instrumented)", fmt(r.us_per_robot_tick, 1), "100.0", None, None])
+    same = "the same digest as the timed row" if any(x.digest == r.digest for x in records) else f"digest {r.digest}"
+    return [
+        (f"The {r.robots}-robot row again ({r.ticks} ticks, {same}), the wall time after the first move split "
+         "by what the simulator was doing (bench/breakdown.py: a clock read around each call; the loop's share "
+         "is what is left). `handle X` = a node handling a delivery on topic X, with its bookkeeping after each "
+         "input (stable storage, subscriptions). Instrumented: "
+         f"{fmt(r.us_per_robot_tick, 0)} us/robot-tick"
+         + (f", timed row {fmt(timed, 0)}" if timed else "")
+         + f". The target of 1 tick/s with 10,000 robots on one core leaves {budget:.0f} us per robot-tick "
+         "for all of it."),
+        "",
+        markdown_table(["part", "us/robot-tick", "share %", "calls/robot-tick", "us/call"], rows),
+    ]
+
+
+def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None,
+            on_tick: Callable[[TimedSim], None] | None = None) -> Record:
     rows, cols = zones_for(n, grid.height, grid.width)
     layout = ZoneLayout(grid.height, grid.width, rows, cols, OVERLAP)
     rng = np.random.default_rng(seed)
@@ -213,7 +259,7 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None) -> Recor
         sc = replace(sc0, jobs=jobs)
         printer = TickPrinter(ticks)
         t0 = time.perf_counter()
-        sim = TimedSim(sc, printer)
+        sim = TimedSim(sc, printer if on_tick is None else (lambda sim: (printer(sim), on_tick(sim))))
         t1 = time.perf_counter()
         res = sim.run()
         t2, cpu2 = time.perf_counter(), time.process_time()
@@ -386,7 +432,7 @@ def target_lines(records: Sequence[Record]) -> list[str]:
 
 
 def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[Record], seed: int,
-           quick: bool, wall: float, extra_notes: Sequence[str] = ()) -> str:
+           quick: bool, wall: float, extra_notes: Sequence[str] = (), breakdown: Breakdown | None = None) -> str:
     shortcuts = sorted({r.shortcuts for r in records if r.shortcuts})
     lines = [
         "# Scale benchmark: the fleet protocol on LoRR warehouse_large", "",
@@ -419,6 +465,7 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "## Traffic and safety", "", traffic_table(records), "",
         "## Targets (printed, not asserted)", "",
         *[f"- {t}" for t in target_lines(records)], "",
+        *(["## Where a robot-tick goes", "", *breakdown_lines(breakdown, records), ""] if breakdown else []),
         "## Notes", "",
     ]
     notes = list(extra_notes) + [f"{r.robots} robots: {r.ticks_cut}" for r in records if r.ticks_cut]
@@ -477,6 +524,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--budget", type=float, default=BUDGET_S,
                     help=f"seconds per row before its ticks are cut, to at least {MIN_TICKS} (default {BUDGET_S:g})")
     ap.add_argument("--seed", type=int, default=SEED)
+    ap.add_argument("--breakdown", type=int, default=BREAKDOWN, metavar="N",
+                    help=f"run the N-robot row again with a stopwatch on each part (default {BREAKDOWN}; 0: not)")
     ap.add_argument("--map", type=Path, help=f"the map (default: {MAP_NAME} under <data>/mapf/lorr)")
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help=f"shared data dir (default {DEFAULT_DATA})")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output dir (default {DEFAULT_OUT})")
@@ -487,6 +536,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         ap.error(f"bad --robots {args.robots!r}")
     if not args.robot_list or min(args.robot_list) < 1:
         ap.error("--robots needs positive fleet sizes")
+    if args.breakdown < 0:
+        ap.error("--breakdown must be a fleet size, or 0 for none")
     if args.ticks is not None and args.ticks < 1:
         ap.error("--ticks must be at least 1")
     return args
@@ -505,7 +556,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     grid = read_map(map_path)
     print(f"scale benchmark: {map_path} ({grid.height}x{grid.width}, {len(grid.free_cells())} free cells), "
           f"seed {args.seed}, budget {args.budget:.0f} s per row", flush=True)
-    progress = Progress(len(args.robot_list))
+    progress = Progress(len(args.robot_list) + (1 if args.breakdown else 0))
     records: list[Record] = []
     for n in args.robot_list:
         wanted = args.ticks or (QUICK_TICKS if args.quick else TICKS).get(n, 30)
@@ -527,10 +578,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                           + (f" UNSAFE {rec.violations}" if rec.violations else ""))
         if rec.shortcuts:
             print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
+    breakdown = None
+    if args.breakdown:
+        bt = args.ticks or (QUICK_BREAKDOWN_TICKS if args.quick else BREAKDOWN_TICKS)
+        progress.start(f"{args.breakdown} robots again, {bt} ticks, each part timed")
+        breakdown = run_breakdown(grid, args.breakdown, bt, args.seed)
+        progress.done(f"{fmt(breakdown.record.us_per_robot_tick, 0)} us/robot-tick instrumented")
     wall = time.perf_counter() - started
     extra = [] if args.quick or args.ticks else [
         f"{r.robots} robots: {TICKS_NOTES[r.robots]}" for r in records if r.robots in TICKS_NOTES]
-    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra)
+    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra, breakdown)
     print()
     print(summary, flush=True)
     md, js, png = args.out / "scale.md", args.out / "scale.json", args.out / "scale.png"
@@ -543,6 +600,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "targets": {"ticks_per_s_at_10000": TARGET_TICKS_PER_S, "per_robot_growth_100_to_10000": TARGET_GROWTH,
                     "messages_per_robot_per_tick": "constant"},
         "records": [asdict(r) for r in records],
+        "breakdown": None if breakdown is None else {
+            "robots": breakdown.record.robots, "ticks": breakdown.record.ticks,
+            "us_per_robot_tick": breakdown.record.us_per_robot_tick, "digest": breakdown.record.digest,
+            "parts": [{"part": p, "us_per_robot_tick": us, "calls_per_robot_tick": c if c == c else None}
+                      for p, us, c in breakdown.rows]},
     })
     written = [md, js]
     try:

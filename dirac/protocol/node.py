@@ -141,7 +141,7 @@ class Node(Handover):
     def _zone(self, zone: int, topic: str, msg, now: float) -> list[Output]:
         a = self.agent
         if topic == "GLOBAL_TICK":
-            return a.on_tick(msg, now) + self._hand_over(msg, now)
+            return a.on_tick(msg, now) + self._hand_over(msg, now) if self.handover else a.on_tick(msg, now)
         if topic == "SNAPSHOT":
             return a.on_snapshot(msg, now)
         if topic == "JOBS":
@@ -346,13 +346,22 @@ class Node(Handover):
     def _after(self, out: list[Output], now: float) -> list[Output]:
         """The vote reaches stable storage before any message goes out;
         subscriptions follow memberships and roles."""
-        out = out + self._handovers(now) if self.leading or self.pending or self.outgoing else out
+        if self.pending or self.outgoing or self.leading and self._renamed():
+            out = out + self._handovers(now)
         if not self.voter.stable_is(self.stable):
             self.stable = vote = self.voter.stable()
             out = [Persist("vote", vote), *out]
         if self._roles_changed():
             out = out + self._resubscribe()
         return out
+
+    def _renamed(self) -> bool:
+        """A zone we lead renamed to another leader: with none (nor a hand-over
+        pending or followed) ``_handovers`` has nothing to do (asked after every input)."""
+        for ldr in self.leading.values():
+            if ldr.retire_at is not None:
+                return True
+        return False
 
     def _roles_changed(self) -> bool:
         """``self._roles_key() != self._key``, without making the key (asked after every input)."""
