@@ -134,12 +134,14 @@ def row(n: int, time_limit: float, cores: int, profile: bool, step_ms: float = S
     cpu = sum(a["status"].get("cpu_run_s", a["status"].get("cpu_s", 0.0)) for a in run.agents.values())
     cpu_round_ms = 1000 * cpu / max(1, s["ticks"])
     floor = 4 * hop + cpu_round_ms / cores
-    return {"robots": n, "step_ms": step_ms, "ceiling_per_s": 1000 / step_ms, "ticks": ticks, "ticks_per_s": ticks / span if span > 0 else None,
+    return {"robots": n, "step_ms": step_ms, "ceiling_per_s": 1000 / step_ms, "ticks": ticks,
+            "ticks_per_s": ticks / span if span > 0 else None,
             "p50_ms": float(np.percentile(lat, 50)) if len(lat) else None,
             "p99_ms": float(np.percentile(lat, 99)) if len(lat) else None,
             "hop_ms": hop, "cpu_per_round_ms": cpu_round_ms, "floor_ms": floor,
             "jobs_done": s["jobs_done"], "jobs": s["jobs_published"], "collisions": s["collisions"],
-            "leader_changes": s["leader_changes"], "super_leader_changes": s["super_leader_changes"], "msg_per_robot_tick": s["messages_per_robot_per_tick"],
+            "leader_changes": s["leader_changes"], "super_leader_changes": s["super_leader_changes"],
+            "msg_per_robot_tick": s["messages_per_robot_per_tick"],
             "stopped_by": s["stopped_by"], "digest": s["digest"],
             "by_topic": by_topic(run.agents.values(), n * max(1, s["ticks"]))}
 
@@ -234,9 +236,11 @@ def table(rows: list[dict]) -> list[str]:
         if len(r.get("runs", ())) > 1:  # the median run, and the spread of all
             got = sorted(x["ticks_per_s"] or 0.0 for x in r["runs"])
             tps += f" ({got[0]:.2f}-{got[-1]:.2f}, {len(got)} runs)"
-        lines.append(f"| {r['robots']} | {r['step_ms']:g} | {r['ceiling_per_s']:g} | {r['ticks']} | {tps} | {f(r['p50_ms'])} | {f(r['p99_ms'])} | "
+        lines.append(f"| {r['robots']} | {r['step_ms']:g} | {r['ceiling_per_s']:g} | {r['ticks']} | {tps} | "
+                     f"{f(r['p50_ms'])} | {f(r['p99_ms'])} | "
                      f"{f(r['floor_ms'])} | {f(r['p99_ms'] / r['floor_ms'] if r['p99_ms'] else None, 2)} | "
-                     f"{f(r['hop_ms'], 3)} | {f(r['cpu_per_round_ms'])} | {f(r['msg_per_robot_tick'])} | {r['jobs_done']}/{r['jobs']} | "
+                     f"{f(r['hop_ms'], 3)} | {f(r['cpu_per_round_ms'])} | {f(r['msg_per_robot_tick'])} | "
+                     f"{r['jobs_done']}/{r['jobs']} | "
                      f"{r['collisions']} | {ok} |")
     return lines
 

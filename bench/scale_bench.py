@@ -85,8 +85,7 @@ PROGRESS_EVERY_S = 20.0
 
 TARGET_TICKS_PER_S = 1.0  # at 10,000 robots
 TARGET_GROWTH = 1.5  # per-robot cost, 10,000 robots vs 100
-BREAKDOWN = 1000  # robots in the row run again with a stopwatch on each part (--breakdown)
-BREAKDOWN_TICKS, QUICK_BREAKDOWN_TICKS = 20, 5
+BREAKDOWN = 1000  # robots in the row run again with a stopwatch on each part (--breakdown), as many ticks
 SAFETY = ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits", "two_supers_in_a_term")
 
 
@@ -229,7 +228,8 @@ def breakdown_lines(b: Breakdown, records: Sequence[Record]) -> list[str]:
     rows = [[part, fmt(us, 1), fmt(100 * us / r.us_per_robot_tick, 1), fmt(calls, 2) if calls == calls else None,
              fmt(us / calls, 1) if calls == calls and calls else None] for part, us, calls in b.rows]
     rows.append(["total (instrumented)", fmt(r.us_per_robot_tick, 1), "100.0", None, None])
-    same = "the same digest as the timed row" if any(x.digest == r.digest for x in records) else f"digest {r.digest}"
+    same = ("the same digest as the timed row" if any(x.digest == r.digest for x in records)
+            else f"digest {(r.digest or '')[:16]}")
     return [
         (f"The {r.robots}-robot row again ({r.ticks} ticks, {same}), the wall time after the first move split "
          "by what the simulator was doing (bench/breakdown.py: a clock read around each call; the loop's share "
@@ -580,7 +580,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
     breakdown = None
     if args.breakdown:
-        bt = args.ticks or (QUICK_BREAKDOWN_TICKS if args.quick else BREAKDOWN_TICKS)
+        bt = args.ticks or (QUICK_TICKS if args.quick else TICKS).get(args.breakdown, 30)
         progress.start(f"{args.breakdown} robots again, {bt} ticks, each part timed")
         breakdown = run_breakdown(grid, args.breakdown, bt, args.seed)
         progress.done(f"{fmt(breakdown.record.us_per_robot_tick, 0)} us/robot-tick instrumented")

@@ -104,6 +104,7 @@ def test_band_is_clipped_to_the_map() -> None:
     assert layout.band(0) == (0, 11, 0, 11)
     assert layout.band(4) == (8, 21, 8, 21)
     assert layout.in_band(4, 8 * 30 + 21) and not layout.in_band(4, 7 * 30 + 15)
+    assert not any(layout.in_band(z, c) for z in range(len(layout)) for c in (-1, -31, 900, 10**9))  # off the map
 
 
 @pytest.mark.parametrize("text, expected", [("3x3", (3, 3)), ("2X5", (2, 5)), (" 4 x 1 ", (4, 1)),

@@ -133,9 +133,8 @@ class ZoneLayout:
         )
 
     def in_band(self, zone: ZoneId, cell: Cell) -> bool:
-        row, col = divmod(cell, self.width)
-        r0, r1, c0, c1 = self.band(zone)
-        return r0 <= row <= r1 and c0 <= col <= c1
+        """Does the zone's band hold ``cell``? (False off the map: a state may carry any cell.)"""
+        return 0 <= cell < self.height * self.width and zone in self.membership_table[cell]
 
     def neighbours(self, zone: ZoneId) -> tuple[ZoneId, ...]:
         """Zones that can share a member with ``zone`` (their bands meet), ascending."""
