@@ -262,9 +262,9 @@ class Agent(Work):
 
     # ----------------------------------------------------------- acting
     def _maybe_act(self, now: float) -> list[Output]:
-        if self.moving is not None or not self.sent or any(z not in self.snaps for z in self.sent):
+        if self.moving is not None or not self.sent or not self.sent <= self.snaps.keys():
             return []
-        missing = any(z not in self.sent for z in self.memberships())
+        missing = not self.sent.issuperset(self.memberships())
         if missing and not (self.first_tick_at is not None and now >= self._act_at()):
             return []
         if missing:  # without a quiet zone's tick: timing decided it

@@ -365,8 +365,8 @@ class Node(Handover):
 
     def _roles_changed(self) -> bool:
         """``self._roles_key() != self._key``, without making the key (asked after every input)."""
-        k = self._key
-        return (self.agent.memberships() != k[0] or (self.super is not None) != k[2]
+        k, a = self._key, self.agent  # (a.memberships(): the table lookup, without the call)
+        return (a.layout.membership_table[a.cell] != k[0] or (self.super is not None) != k[2]
                 or (self.voter.candidate_term is not None) != k[3]
                 or len(self.leading) != len(k[1]) or len(self.handover) != len(k[4])
                 or bool(self.leading) and tuple(self.leading) != k[1]

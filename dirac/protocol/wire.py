@@ -122,6 +122,7 @@ def integers_only(cls: type) -> bool:
     return True
 
 
+_types: dict[str, type] = {}  # channel -> its type, the protocol's channels only (decode: called for every payload)
 _EXACT_IF_READ = {cls: integers_only(cls) for cls in (*ZONE_TOPICS.values(), *GLOBAL_TOPICS.values())}
 
 
@@ -130,10 +131,14 @@ def decode(channel: str, data: bytes) -> Any:
     fingerprint, a truncated or padded body: one that does not re-encode to
     exactly ``data`` (for an integers-only type, one the decoder did not read
     to its last byte, which is the same and spares the re-encoding)."""
-    try:
-        cls = type_of(channel)
-    except KeyError:
-        raise DecodeError(f"not a DiRAC channel: {channel!r}") from None
+    cls = _types.get(channel)
+    if cls is None:
+        try:
+            cls = type_of(channel)
+        except KeyError:
+            raise DecodeError(f"not a DiRAC channel: {channel!r}") from None
+        if len(_types) < _MEMO_MAX:
+            _types[channel] = cls
     try:
         if _EXACT_IF_READ[cls]:
             buf = BytesIO(data)

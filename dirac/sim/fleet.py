@@ -207,7 +207,8 @@ class FleetSim(FaultDriver):
             self.tap(self.now, p.channel, p.data)
         msg = self._decode_shared(p) if self.sc.share else None
         _, topic = parse_channel(p.channel)
-        self._observe(topic, p, msg)
+        if topic in OBSERVED:
+            self._observe(topic, p, msg)
         if topic == "DIRAC_LEADER" and msg is not None:
             self._publish_assignment(src, p.channel, p.data, msg)
             return
@@ -258,9 +259,7 @@ class FleetSim(FaultDriver):
 
     def _observe(self, topic: str, p: Publish, msg) -> None:
         """The simulator's own view of what was said: invariants and counts
-        (``msg``: the payload already decoded, or None)."""
-        if topic not in OBSERVED:
-            return
+        (``msg``: the payload already decoded, or None); topic is one of OBSERVED."""
         a = msg if msg is not None else decode(p.channel, p.data)
         if topic == "TICK_ACK":
             s = self.digests.setdefault((a.zone, a.tick), set())

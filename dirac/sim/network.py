@@ -286,16 +286,16 @@ class SimNetwork:
         """As :meth:`send` (the same draws and counts), the copies as their
         arrival times and destinations, in the same order: no tuple per copy
         for a caller that drops most of them."""
-        return self._send(now, src, channel, data, False)
+        copies = self._copies(now, src, channel, data, False)
+        heard = self.stats.heard
+        heard[channel] = heard.get(channel, 0) + len(copies[0])
+        return copies
 
     def send_numpy(self, now: float, src: int, channel: str, data: bytes) -> tuple[np.ndarray, np.ndarray]:
         """As :meth:`send_arrays` (the same draws, counts and order), as numpy
         arrays (float64 times, int64 destinations): for a fan-out to a whole
         fleet whose copies the caller mostly drops."""
-        return self._send(now, src, channel, data, True)
-
-    def _send(self, now: float, src: int, channel: str, data: bytes, arrays: bool):
-        copies = self._copies(now, src, channel, data, arrays)
+        copies = self._copies(now, src, channel, data, True)
         heard = self.stats.heard
         heard[channel] = heard.get(channel, 0) + len(copies[0])
         return copies
