@@ -321,6 +321,46 @@ class FleetSim(FaultDriver):
             steps += 1
             if steps % GC_STEPS == 0:
                 gc.collect()
+            if not (self.pending_faults or self.open_windows):
+                ran = self._deliveries_alone(time_limit, steps)
+                if ran:
+                    steps, same, last = steps + ran, 0, self.now
+                if self._ctl_done:
+                    break
+
+    def _deliveries_alone(self, time_limit: float, steps: int) -> int:
+        """The next steps while a delivery alone is due first (no timer, world
+        event or controller deadline at or before it), each run as ``_loop``
+        and ``_step`` would run it, without their other checks: a step per
+        delivery time, most of a run's (faults pending: none). The steps run."""
+        events, timers, scheduled, pop = self.events, self.timers, self.scheduled, heapq.heappop
+        ran = 0
+        while events:
+            t = events[0][0]
+            if t > time_limit or t == self.now:  # (the same time again: _loop's stuck check)
+                break
+            while timers and scheduled[timers[0][2]] != timers[0][0]:
+                pop(timers)  # stale entry
+            if timers and timers[0][0] <= t:
+                break
+            w = self._world_next() if self._world_dirty else self._world_due
+            c = self._ctl_due
+            if (w is not None and w <= t) or (c is not None and c <= t):
+                break
+            self.now = t
+            touched: list[int] = []
+            self._deliver(t, touched)
+            if len(touched) == 1:
+                self._reschedule(touched[0])
+            elif touched:
+                for r in sorted(set(touched)):
+                    self._reschedule(r)
+            ran += 1
+            if (steps + ran) % GC_STEPS == 0:
+                gc.collect()
+            if self._ctl_done:
+                break
+        return ran
 
     def _control(self, outputs) -> None:
         """The controller's outputs; its done() and deadline() change only when it is called."""
