@@ -85,6 +85,7 @@ PROGRESS_EVERY_S = 20.0
 
 TARGET_TICKS_PER_S = 1.0  # at 10,000 robots
 TARGET_GROWTH = 1.5  # per-robot cost, 10,000 robots vs 100
+REPEAT = {100: 5, 1000: 3}  # runs of a short row (its median run counts: a 2 s row catches the machine's moods)
 BREAKDOWN = 1000  # robots in the row run again with a stopwatch on each part (--breakdown), as many ticks
 SAFETY = ("collisions", "jobs_lost", "jobs_duplicated", "digest_splits", "two_supers_in_a_term")
 
@@ -174,6 +175,7 @@ class Record:
     shortcuts: str | None = None
     digest: str | None = None  # the run's outcome (trajectories and job results): the same code, the same digest
     peak_rss_mb: float | None = None  # the process's peak so far
+    runs_us: list[float] = field(default_factory=list)  # us/robot-tick of every run of the row, ascending
     error: str | None = None
     tick_wall_s: list[float] = field(default_factory=list, repr=False)  # since run() began, per tick
     summary: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -307,6 +309,19 @@ def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None,
     return rec
 
 
+def repeated(runs: Sequence[Record]) -> Record:
+    """The median run of a row run several times (by us/robot-tick), with
+    every run's figure; an error if the runs disagree on the digest."""
+    ok = sorted((r for r in runs if r.status != "error" and r.us_per_robot_tick), key=lambda r: r.us_per_robot_tick)
+    if not ok:
+        return runs[0]
+    mid = replace(ok[(len(ok) - 1) // 2], runs_us=[r.us_per_robot_tick for r in ok])
+    digests = {r.digest for r in runs}
+    if len(digests) > 1 or len(ok) < len(runs):
+        mid.status, mid.error = "error", f"{len(runs)} runs of one row disagree: digests {sorted(map(str, digests))}"
+    return mid
+
+
 def plan_ticks(n: int, wanted: int, previous: Sequence[Record], budget: float) -> tuple[int, str | None]:
     """``wanted``, or fewer (at least MIN_TICKS) if the last row's per-robot cost says it would
     not fit the budget; the reason when cut."""
@@ -340,7 +355,8 @@ def timing_table(records: Sequence[Record]) -> str:
     base = next((r for r in records if r.robots == 100 and r.us_per_robot_tick), None)
     headers = ["robots", "zones", "robots/zone (max)", "jobs", "ticks", "setup s", "start-up s",
                "start-up sim ms", "wall s", "ticks/s", "target", "us/robot-tick", "x 100 row", "target",
-               "us/robot-tick 2nd half", "x 100 row", "CPU us/robot-tick", "x 100 row", "us/robot-tick whole run",
+               "runs: us/robot-tick", "us/robot-tick 2nd half", "x 100 row", "CPU us/robot-tick", "x 100 row",
+               "us/robot-tick whole run",
                "sim ms/tick", "peak RSS MB"]
     body = []
     for r in records:
@@ -352,6 +368,7 @@ def timing_table(records: Sequence[Record]) -> str:
                      fmt(r.us_per_robot_tick, 0),
                      fmt(ratio(r.us_per_robot_tick, base.us_per_robot_tick if base else None), 2),
                      f"<= {TARGET_GROWTH:g}" if big else None,
+                     (f"{len(r.runs_us)}: {r.runs_us[0]:.0f}-{r.runs_us[-1]:.0f}" if len(r.runs_us) > 1 else "1"),
                      fmt(r.us_per_robot_tick_late, 0),
                      fmt(ratio(r.us_per_robot_tick_late, base.us_per_robot_tick_late if base else None), 2),
                      fmt(r.cpu_us_per_robot_tick, 0),
@@ -454,6 +471,10 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "inflate wall time more than CPU time); `2nd half` = over the second half of those ticks only (the first ticks "
         "after the first move carry one-off work, such as the guidance distance field of every robot's first "
         "goal, one full-map BFS each); `whole run` = the result's wall_s / (ticks x N), start-up included. "
+        "A short row runs several times (" + ", ".join(f"{n} robots {k}x" for n, k in REPEAT.items())
+        + "; `runs`: how many, and their us/robot-tick, min-max) and its median run is the row: a 2-second "
+        "row catches this shared machine's fast and slow moments, and the growth target divides by it; every "
+        "run of a row must give the same digest. "
         "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
         "(start-up included); zones/robot = the zones a robot belongs to (mean over robots, sampled at each "
         "tick), and msg/zone membership/tick = msg/robot/tick / zones/robot; heard/robot/tick = copies "
@@ -524,6 +545,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--budget", type=float, default=BUDGET_S,
                     help=f"seconds per row before its ticks are cut, to at least {MIN_TICKS} (default {BUDGET_S:g})")
     ap.add_argument("--seed", type=int, default=SEED)
+    ap.add_argument("--repeat", type=int, metavar="K", help="runs of every row, the median counted (default: "
+                    + ", ".join(f"{n}: {k}" for n, k in REPEAT.items()) + ", others 1)")
     ap.add_argument("--breakdown", type=int, default=BREAKDOWN, metavar="N",
                     help=f"run the N-robot row again with a stopwatch on each part (default {BREAKDOWN}; 0: not)")
     ap.add_argument("--map", type=Path, help=f"the map (default: {MAP_NAME} under <data>/mapf/lorr)")
@@ -536,6 +559,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         ap.error(f"bad --robots {args.robots!r}")
     if not args.robot_list or min(args.robot_list) < 1:
         ap.error("--robots needs positive fleet sizes")
+    if args.repeat is not None and args.repeat < 1:
+        ap.error("--repeat must be at least 1")
     if args.breakdown < 0:
         ap.error("--breakdown must be a fleet size, or 0 for none")
     if args.ticks is not None and args.ticks < 1:
@@ -564,9 +589,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if cut:
             print(f"{n} robots: {cut}", flush=True)
         rows, cols = zones_for(n, grid.height, grid.width)
+        reps = args.repeat or REPEAT.get(n, 1)
         progress.start(f"{n} robots, zones {rows}x{cols} ({n / (rows * cols):.0f} robots/zone), "
-                       f"{jobs_for(n, ticks)} jobs, {ticks} ticks")
-        rec = run_one(grid, n, ticks, args.seed, cut)
+                       f"{jobs_for(n, ticks)} jobs, {ticks} ticks" + (f", {reps} runs" if reps > 1 else ""))
+        rec = repeated([run_one(grid, n, ticks, args.seed, cut) for _ in range(reps)])
         records.append(rec)
         if rec.status == "error":
             progress.done(f"ERROR {rec.error}")
