@@ -133,3 +133,45 @@ def test_a_snapshot_of_something_else_than_states_fails_its_assertion() -> None:
     snap.n_states, snap.states = 1, [m.job_t()]
     with pytest.raises(AssertionError):
         fastcodec.snapshot_encode_one(snap, BytesIO())
+
+
+@st.composite
+def tick_acks(draw) -> m.tick_ack_t:
+    a = m.tick_ack_t()
+    a.robot_id, a.zone, a.term, a.tick = draw(i32), draw(i16), draw(i64), draw(i64)
+    a.digest = draw(st.binary(min_size=0, max_size=32) | st.binary(min_size=32, max_size=32))
+    a.cell, a.result, a.blocked_cell = draw(i32), draw(st.integers(-128, 127)), draw(i32)
+    return a
+
+
+@st.composite
+def state_acks(draw) -> m.state_ack_t:
+    a = m.state_ack_t()
+    a.robot_id, a.zone, a.term, a.tick = draw(i32), draw(i16), draw(i64), draw(i64)
+    a.digest = draw(st.binary(min_size=0, max_size=32) | st.binary(min_size=32, max_size=32))
+    return a
+
+
+def fields(msg) -> dict:
+    return {k: getattr(msg, k) for k in msg.__slots__}
+
+
+@pytest.mark.parametrize("kind, strategy", [("tick_ack", tick_acks()), ("state_ack", state_acks())])
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_an_ack_is_lcm_gens_bytes_both_ways(kind: str, strategy, data) -> None:
+    a = data.draw(strategy)
+    want = lcm_bytes(LCM[f"{kind}_encode"], a)  # a short digest: lcm-gen writes it short, and so do we
+    assert lcm_bytes(getattr(fastcodec, f"{kind}_encode_one"), a) == want
+    if len(a.digest) == 32:
+        buf = BytesIO(want)
+        got = getattr(fastcodec, f"{kind}_decode_one")(buf)
+        assert buf.tell() == len(want) and fields(got) == fields(LCM[f"{kind}_decode"](BytesIO(want)))
+    else:  # a short digest does not decode: lcm-gen reads a state ack's (its last field) short, silently
+        with pytest.raises(struct.error):
+            getattr(fastcodec, f"{kind}_decode_one")(BytesIO(want))
+        if kind == "tick_ack":
+            with pytest.raises(struct.error):  # its fields after the digest are short
+                LCM["tick_ack_decode"](BytesIO(want))
+        else:
+            assert LCM["state_ack_decode"](BytesIO(want)).digest == a.digest

@@ -36,6 +36,17 @@ SMALL = {k: 3 for k in REAL_SIZES}
 INT_BITS = {"int8_t": 8, "int16_t": 16, "int32_t": 32, "int64_t": 64}
 
 
+@pytest.fixture(autouse=True)
+def lcm_gens_own_code():
+    """These tests are about the generated code: run them without the faster
+    codecs that ``dirac.protocol.wire`` puts on a few of its classes
+    (``fastcodec``, tested against this code in tests/test_fastcodec.py)."""
+    from dirac.protocol import fastcodec
+    fastcodec.uninstall()
+    yield
+    fastcodec.install()
+
+
 def cls_of(name):
     return getattr(dirac_msgs, name)
 

@@ -8,7 +8,7 @@ robot encodes its state once a round per zone, its leader every member's
 in the snapshot, and the snapshot is decoded by every receiver (once per
 publication in the simulator): about a tenth of a fleet's Python calls.
 These pack a state with one precompiled ``Struct`` for its array lengths
-and read it with four. ``install()`` puts them on the generated classes
+and read it with four, and a member's two acks a round with one each. ``install()`` puts them on the generated classes
 (``wire`` calls it); ``tests/test_fastcodec.py`` checks them against
 lcm-gen's own, kept here as ``LCM``.
 """
@@ -22,6 +22,8 @@ import dirac_msgs as m
 
 State = m.agent_state_t
 Snapshot = m.zone_snapshot_t
+TickAck = m.tick_ack_t
+StateAck = m.state_ack_t
 
 _HEAD = Struct(">ihqqiiiqiiiiqbih")  # robot_id .. n_zones: 73 bytes
 _FIELDS_MAX = 4096  # structs kept per shape (counts are int16: bounded, but do not grow without end)
@@ -29,6 +31,8 @@ _FIELDS_MAX = 4096  # structs kept per shape (counts are int16: bounded, but do 
 LCM: dict[str, Callable] = {  # lcm-gen's, kept for the tests and for uninstall()
     "state_encode": State._encode_one, "state_decode": State._decode_one,
     "snapshot_encode": Snapshot._encode_one,
+    "tick_ack_encode": TickAck._encode_one, "tick_ack_decode": TickAck._decode_one,
+    "state_ack_encode": StateAck._encode_one, "state_ack_decode": StateAck._decode_one,
 }
 
 
@@ -116,11 +120,48 @@ def snapshot_encode_one(self: Snapshot, buf) -> None:
     w(bytearray(self.digest[:32]))
 
 
+# Every member acks each round twice: a snapshot's receipt and its tick's end.
+_TICK_ACK = Struct(">ihqq32sibi")
+_STATE_ACK = Struct(">ihqq32s")
+
+
+def tick_ack_encode_one(self: TickAck, buf) -> None:
+    d = self.digest
+    if type(d) is not bytes or len(d) != 32:  # lcm-gen writes a short digest short: its code then
+        return LCM["tick_ack_encode"](self, buf)
+    buf.write(_TICK_ACK.pack(self.robot_id, self.zone, self.term, self.tick, d, self.cell, self.result,
+                             self.blocked_cell))
+
+
+def tick_ack_decode_one(buf) -> TickAck:
+    a = TickAck()
+    a.robot_id, a.zone, a.term, a.tick, a.digest, a.cell, a.result, a.blocked_cell = \
+        _TICK_ACK.unpack(buf.read(_TICK_ACK.size))
+    return a
+
+
+def state_ack_encode_one(self: StateAck, buf) -> None:
+    d = self.digest
+    if type(d) is not bytes or len(d) != 32:
+        return LCM["state_ack_encode"](self, buf)
+    buf.write(_STATE_ACK.pack(self.robot_id, self.zone, self.term, self.tick, d))
+
+
+def state_ack_decode_one(buf) -> StateAck:
+    a = StateAck()
+    a.robot_id, a.zone, a.term, a.tick, a.digest = _STATE_ACK.unpack(buf.read(_STATE_ACK.size))
+    return a
+
+
 def install() -> None:
     State._encode_one, State._decode_one = state_encode_one, staticmethod(state_decode_one)
     Snapshot._encode_one = snapshot_encode_one
+    TickAck._encode_one, TickAck._decode_one = tick_ack_encode_one, staticmethod(tick_ack_decode_one)
+    StateAck._encode_one, StateAck._decode_one = state_ack_encode_one, staticmethod(state_ack_decode_one)
 
 
 def uninstall() -> None:
     State._encode_one, State._decode_one = LCM["state_encode"], staticmethod(LCM["state_decode"])
     Snapshot._encode_one = LCM["snapshot_encode"]
+    TickAck._encode_one, TickAck._decode_one = LCM["tick_ack_encode"], staticmethod(LCM["tick_ack_decode"])
+    StateAck._encode_one, StateAck._decode_one = LCM["state_ack_encode"], staticmethod(LCM["state_ack_decode"])
