@@ -8,9 +8,10 @@ robot encodes its state once a round per zone, its leader every member's
 in the snapshot, and the snapshot is decoded by every receiver (once per
 publication in the simulator): about a tenth of a fleet's Python calls.
 These pack a state with one precompiled ``Struct`` for its array lengths
-and read it with four, and a member's two acks a round with one each. ``install()`` puts them on the generated classes
-(``wire`` calls it); ``tests/test_fastcodec.py`` checks them against
-lcm-gen's own, kept here as ``LCM``.
+and read it with four, and a member's two acks a round with one each.
+``install()`` puts them on the generated classes (``wire`` calls it);
+``tests/test_fastcodec.py`` checks them against lcm-gen's own, kept here
+as ``LCM``.
 """
 
 from __future__ import annotations

@@ -99,9 +99,14 @@ class Blocked(NamedTuple):
     cell: Cell
 
 
-def build(*args, **kwargs) -> m.zone_snapshot_t:
-    """The sealed snapshot of ``build_sealed``."""
-    return build_sealed(*args, **kwargs).snapshot
+def build(
+    zone: int, leader: int, term: int, tick: int,
+    states: Iterable[m.agent_state_t], jobs: Iterable[m.job_t],
+    assignments: Iterable[m.job_assignment_t], blocked: Iterable[Blocked],
+    declared: Iterable[int], done: Iterable[tuple[int, int, int]],
+) -> m.zone_snapshot_t:
+    """The sealed snapshot of ``build_sealed``, without its encoding."""
+    return build_sealed(zone, leader, term, tick, states, jobs, assignments, blocked, declared, done).snapshot
 
 
 def build_sealed(

@@ -29,7 +29,9 @@ class EventLoop:
         collector is off meanwhile (what was there before is frozen) and
         runs every GC_STEPS steps instead: the roles make next to no cyclic
         garbage, and its automatic passes over a large fleet's live objects
-        cost a sixth of a 10,000-robot run. (It changes no decision.)"""
+        cost a sixth of a 10,000-robot run. (It changes no decision.)
+        With no fault pending, the steps in which a delivery alone is due
+        take a shorter way (``_deliveries_alone``, tests/test_event_loop.py)."""
         sc = self.sc
         time_limit = sc.max_ticks * sc.step_ms * 20 + 60_000
         self._control(self.controller.on_timer(0.0))
@@ -94,7 +96,7 @@ class EventLoop:
         return ran
 
     def _next_time(self: FleetSim) -> float | None:
-        """The next time anything is due (tests wrap this: keep its signature)."""
+        """The next time anything is due (``_loop``'s steps; not those ``_deliveries_alone`` runs)."""
         timers, scheduled = self.timers, self.scheduled
         while timers and scheduled[timers[0][2]] != timers[0][0]:
             heapq.heappop(timers)  # stale entry
