@@ -21,9 +21,13 @@ the ticks after the first move. The messages per robot per tick are counted
 the same way (after the first move) and, for reference, over the whole run
 as the result's summary counts them.
 
-    .venv/bin/python bench/scale_bench.py            # ~10 min (the 10,000-robot row ~9 min)
+    .venv/bin/python bench/scale_bench.py            # ~3 min (the 10,000-robot row ~2 min)
     .venv/bin/python bench/scale_bench.py --quick    # 30 / 10 / 5 ticks
-    .venv/bin/python bench/scale_bench.py --robots 100,1000 --ticks 20
+    .venv/bin/python bench/scale_bench.py --robots 100,1000 --ticks 20 --repeat 1 --breakdown 0
+
+A short row runs several times and counts its median run (``REPEAT``); the
+1,000-robot row then runs once more with each part of the simulator's work
+timed (``--breakdown``, bench/breakdown.py): where a robot-tick goes.
 
 Writes bench/out/scale.md, scale.json and scale.png. Exit status 1 if a run
 raised or had a collision (or another safety violation). No timing is
