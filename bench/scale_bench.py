@@ -321,7 +321,10 @@ def repeated(runs: Sequence[Record]) -> Record:
         return runs[0]
     mid = replace(ok[(len(ok) - 1) // 2], runs_us=[r.us_per_robot_tick for r in ok])
     digests = {r.digest for r in runs}
-    if len(digests) > 1 or len(ok) < len(runs):
+    if len(ok) < len(runs):
+        mid.status, mid.error = "error", (f"{len(runs) - len(ok)} of {len(runs)} runs failed: "
+                                      f"{next((r.error for r in runs if r.error), 'no ticks')}")
+    elif len(digests) > 1:
         mid.status, mid.error = "error", f"{len(runs)} runs of one row disagree: digests {sorted(map(str, digests))}"
     return mid
 

@@ -63,8 +63,8 @@ class EventLoop:
 
     def _deliveries_alone(self: FleetSim, time_limit: float, steps: int) -> int:
         """The next steps while a delivery alone is due first (no timer, world
-        event or controller deadline at or before it), each run as ``_loop``
-        and ``_step`` would run it, without their other checks: a step per
+        event or controller deadline at or before it): ``_step`` run without
+        ``_loop``'s search for the next time and its fault checks, a step per
         delivery time, most of a run's (faults pending: none). The steps run."""
         events, timers, scheduled, pop = self.events, self.timers, self.scheduled, heapq.heappop
         ran = 0
@@ -81,13 +81,7 @@ class EventLoop:
             if (w is not None and w <= t) or (c is not None and c <= t):
                 break
             self.now = t
-            touched: list[int] = []
-            self._deliver(t, touched)
-            if len(touched) == 1:
-                self._reschedule(touched[0])
-            elif touched:
-                for r in sorted(set(touched)):
-                    self._reschedule(r)
+            self._step(False)  # (no world feedback due: no poll)
             ran += 1
             if (steps + ran) % GC_STEPS == 0:
                 gc.collect()
