@@ -121,6 +121,25 @@ def test_a_tick_of_a_zone_left_that_still_lists_us_is_told_where_we_are():
     assert a.sent == set() and a.first_tick_at is None  # no round of ours begun
 
 
+def test_a_recovery_tick_is_answered_with_the_freshest_snapshot_to_the_leader_alone():
+    """A new leader asks at a round we hold a snapshot of: our state and that
+    snapshot go to it on RECOVER_STATE, which only a leader hears, not on
+    RESYNC, which every member hears (a zone's members would otherwise get
+    one another's snapshots, each retransmission)."""
+    a = agent()
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    sn = snapshot_of([st], 0)
+    a.on_snapshot(sn, 1.0)
+    a.on_move_done(0, 9, True, 2.0)
+    a.leaders[0] = (4, T + 1)  # a new leader, recovering at round 0
+    out = a.on_tick(tick(0, leader=4, term=T + 1), 10.0)
+    assert [o.channel for o in out] == ["DIRAC_Z0_DB_UPDATE", "DIRAC_Z0_RECOVER_STATE"]
+    (r,) = pub(out, "RECOVER_STATE")
+    assert (r.robot_id, r.leader_id, r.term, r.tick, r.handover) == (1, 4, T + 1, 0, 0)
+    assert r.snapshot.encode() == sn.encode()
+    assert pub(a.on_tick(tick(1, leader=4, term=T + 1), 11.0), "RECOVER_STATE") == []  # a round past ours
+
+
 def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
     a = agent(cell=GRID.cell(2, 3))
     t0 = CFG.leader_timeout_ms + 1  # zone 0 never heard

@@ -65,7 +65,7 @@ def test_the_old_leader_retires_after_the_round_before_and_hands_its_snapshot_ov
     assert ldr._try_open(500.0) == []  # it opens no round from F on
     n.on_timer(500.0)
     assert 0 not in n.leading and ldr.stopped and n.handover[0][0].tick == F - 1
-    (r,) = published(n.handle("DIRAC_Z0_GLOBAL_TICK", tick_msg(F - 1, 6, NEW), 510.0), "DIRAC_Z0_RESYNC")
+    (r,) = published(n.handle("DIRAC_Z0_GLOBAL_TICK", tick_msg(F - 1, 6, NEW), 510.0), "DIRAC_Z0_RECOVER_STATE")
     assert r.handover == 1 and r.snapshot.tick == F - 1
 
 

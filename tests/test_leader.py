@@ -287,7 +287,7 @@ def test_new_leader_starts_from_the_freshest_snapshot_a_member_holds():
     assert msgs(out, "GLOBAL_TICK")[0].term == TERM + 1
     r = m.resync_response_t()
     r.robot_id, r.zone, r.leader_id, r.term, r.tick, r.accepted, r.snapshot = 2, 0, 1, TERM + 1, 0, True, sn
-    new.handle("RESYNC", r, 1005.0)
+    new.handle("RECOVER_STATE", r, 1005.0)
     new.on_timer(1000.0 + 2 * CFG.state_timeout_ms)
     assert new.tick == 0 and sorted(new.state.pool) == [7]
     assert new.state.cells[1] == frozenset((9, *GRID.neighbors(9)))  # silent in recovery: anywhere near

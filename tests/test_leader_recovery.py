@@ -34,7 +34,7 @@ def test_after_a_failover_with_no_previous_known_it_waits_for_whoever_led_last()
     ldr.handle("DB_UPDATE", state(0, 9, ldr.tick, committed=4), 1.0)
     ldr.on_timer(2.0)
     assert ldr.phase == RECOVER  # its own state is all it heard: not enough
-    ldr.handle("RESYNC", handover(2, 20), 50.0)  # a restarted leader of the zone offers round 20
+    ldr.handle("RECOVER_STATE", handover(2, 20), 50.0)  # a restarted leader of the zone offers round 20
     ldr.on_timer(2 * CFG.state_timeout_ms)
     assert ldr.phase != RECOVER and ldr.tick == 21  # it opened round 21: 5-20 are not run again
 

@@ -159,7 +159,7 @@ class Agent(Work):
                 r = m.resync_response_t()
                 r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, mine.tick
                 r.accepted, r.snapshot, r.handover = True, mine, 0
-                out.append(publish(zone_channel(t.zone, "RESYNC"), r))
+                out.append(publish(zone_channel(t.zone, "RECOVER_STATE"), r))  # (to the leader alone)
             return out
         if t.tick > self.k:  # rounds we were not part of: we waited through them
             self.stats["skipped"] += t.tick - self.k

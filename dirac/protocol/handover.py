@@ -75,4 +75,4 @@ class Handover:
         r = m.resync_response_t()
         r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, snap.tick
         r.accepted, r.snapshot, r.handover = True, snap, 1
-        return [publish(zone_channel(t.zone, "RESYNC"), r)]
+        return [publish(zone_channel(t.zone, "RECOVER_STATE"), r)]

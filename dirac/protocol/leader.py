@@ -102,7 +102,7 @@ class ZoneLeader(Recovery, Membership):
     # ----------------------------------------------------------- channels
     def channels(self) -> list[str]:
         own = [zone_channel(self.zone, t) for t in
-               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RESYNC", "HEARTBEAT", "MANDATE", "JOBS", "LEASE")]
+               ("DB_UPDATE", "STATE_ACK", "TICK_ACK", "JOIN", "RECOVER_STATE", "HEARTBEAT", "MANDATE", "JOBS", "LEASE")]
         return own + [zone_channel(n, "ROUND_DONE") for n in self.layout.neighbours(self.zone)]
 
     def _ch(self, topic: str) -> str:
@@ -289,7 +289,7 @@ class ZoneLeader(Recovery, Membership):
                 self.last_cell[msg.robot_id] = msg.cell
                 if self.acks.keys() >= snap_mod.listed(self.snapshot).keys():  # every listed robot acked
                     return self._complete(now, False)
-        elif topic == "RESYNC" and self.phase == RECOVER and msg.accepted:
+        elif topic == "RECOVER_STATE" and self.phase == RECOVER and msg.accepted:
             if snap_mod.intact(msg.snapshot) and msg.snapshot.zone == self.zone:
                 if snap_mod.newer(msg.snapshot, self.best):
                     self.best = msg.snapshot

@@ -31,7 +31,10 @@ ZONE_TOPICS: dict[str, type] = {
     "TICK_ACK": m.tick_ack_t,
     "ROUND_DONE": m.round_done_t,
     "JOIN": m.join_request_t,
-    "RESYNC": m.resync_response_t,
+    "RESYNC": m.resync_response_t,  # leader -> a joiner: the zone's latest snapshot
+    # a member's freshest snapshot, or the previous leader's hand-over, to a
+    # recovering leader (its own topic: the members, who hear RESYNC, need not hear it)
+    "RECOVER_STATE": m.resync_response_t,
     "HEARTBEAT": m.heartbeat_t,  # members' busy heartbeats
     "MANDATE": m.migration_mandate_t,
     "JOBS": m.job_t,  # controller -> the leader of the zone holding the job's cell (and the super-leader)

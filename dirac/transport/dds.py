@@ -32,6 +32,7 @@ a volatile writer).
     ROUND_DONE                reliable        32  neighbours' clocks wait for it
     JOIN                      reliable        64  a joiner is idle until answered
     RESYNC                    reliable        16  the joiner's state; large
+    RECOVER_STATE             reliable       256  a recovering leader's fan-in of members' snapshots; large
     HEARTBEAT                 best_effort     64  periodic: the next one replaces a lost one
     MANDATE                   reliable        16  a lost mandate wastes a balancing period
     JOBS                      reliable       256  a burst of jobs at start (per zone: its leader, the super-leader)
@@ -88,7 +89,7 @@ from .dds_types import MappingError, Route, channel_of, route
 PROFILE: dict[str, tuple[bool, int]] = {
     "GLOBAL_TICK": (True, 8), "DB_UPDATE": (True, 256), "SNAPSHOT": (True, 8),
     "STATE_ACK": (True, 256), "TICK_ACK": (True, 256), "ROUND_DONE": (True, 32),
-    "JOIN": (True, 64), "RESYNC": (True, 16),
+    "JOIN": (True, 64), "RESYNC": (True, 16), "RECOVER_STATE": (True, 256),
     "HEARTBEAT": (False, 64), "MANDATE": (True, 16),
     "JOBS": (True, 256), "DIRAC_JOB_ACK": (True, 256), "DIRAC_JOB_DONE": (True, 256),
     "DIRAC_ASSIGNMENTS": (True, 256), "DIRAC_SUPER_HEARTBEAT": (False, 64),

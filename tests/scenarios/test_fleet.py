@@ -64,6 +64,16 @@ class Run:
             return send(now, src, channel, data)
 
         self.sim.net.send_arrays = counting_send
+        self.recover_subs: list[tuple[int, int, bool]] = []  # (robot, zone, leads it) per RECOVER_STATE subscription
+        subscribe = self.sim.net.subscribe
+
+        def watched_subscribe(node, channel):
+            if channel.endswith("_RECOVER_STATE"):
+                z, n = int(channel[len("DIRAC_Z"):].split("_")[0]), self.sim.nodes.get(node)
+                self.recover_subs.append((node, z, n is not None and z in n.leading))
+            subscribe(node, channel)
+
+        self.sim.net.subscribe = watched_subscribe
         self.res = self.sim.run()
         self.s = self.res.summary
         self.records = self.sim.controller.records()
@@ -162,6 +172,10 @@ def test_zone_leader_crash_mid_round(tick: int) -> None:
     assert tick > 5 or crash.group(1) == "0", run
     assert run.s["leader_changes"] >= 1, run
     assert run.sim.crashed == {int(crash.group(1))}, run
+    # the members' freshest snapshots reach the recovering leader alone (not
+    # every member, each retransmission): only a zone's leader listens
+    assert tick == 30 or run.sent.get("RECOVER_STATE", 0) > 0, run.sent
+    assert all(leads for _, _, leads in run.recover_subs), run.recover_subs
 
 
 def test_zone_leader_crash_and_restart() -> None:
