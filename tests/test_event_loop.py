@@ -1,6 +1,7 @@
 """The fleet simulator's event loop (dirac/sim/event_loop.py): the steps in
 which a delivery alone is due, run without the loop's other checks, are
-the steps the plain loop runs, in the same order."""
+the steps the plain loop runs, in the same order; and a send queued as one
+stream (FleetSim._enqueue) is delivered copy by copy as an entry per copy is."""
 
 from __future__ import annotations
 
@@ -67,3 +68,59 @@ def test_deliveries_alone_are_the_plain_loops_steps(n: int, jobs: int, seed: int
     assert fast.trace == plain.trace  # the same deliveries at the same times, step by step
     assert a["digest"] == b["digest"] and a["ticks"] == b["ticks"] and a["sim_ms"] == b["sim_ms"]
     assert a["collisions"] == 0 and a["jobs_lost"] == 0
+
+
+class Traced(FleetSim):
+    """Records every delivery a node or the controller handles: (time, seq, receiver, channel)."""
+
+    def __init__(self, sc: Scenario) -> None:
+        self.delivered: list[tuple[float, int, int, str]] = []
+        super().__init__(sc)
+        handle = self.controller.handle
+
+        def controller_handle(channel, data, now):
+            self.delivered.append((*self.last_event, -1, channel))
+            return handle(channel, data, now)
+
+        self.controller.handle = controller_handle
+
+    def _spawn(self, r: int) -> None:
+        super()._spawn(r)
+        node = self._node[r]
+        handle, handle_msg = node.handle, node.handle_msg
+
+        def traced(channel, data, now):
+            self.delivered.append((*self.last_event, r, channel))
+            return handle(channel, data, now)
+
+        def traced_msg(channel, msg, now):
+            self.delivered.append((*self.last_event, r, channel))
+            return handle_msg(channel, msg, now)
+
+        node.handle, node.handle_msg = traced, traced_msg
+
+
+class PerCopy(Traced):
+    fanout = 1 << 30  # every copy its own entry in the queue
+
+
+class AllStreams(Traced):
+    fanout = 0  # every send one stream
+
+
+@pytest.mark.parametrize("n, jobs, seed, faults, delay", [
+    (12, 10, 3, "none", None),
+    (10, 8, 5, "loss=0.1,dup=0.05,reorder=0.2,crash-leader@40,restart@60", None),  # copies out of order
+    (8, 6, 7, "none", (2.0, 2.0)),  # a fixed delay: a send's copies all at one time, in seq order
+])
+def test_a_send_queued_as_a_stream_is_delivered_as_an_entry_per_copy(n: int, jobs: int, seed: int, faults: str,
+                                                                     delay: tuple[float, float] | None) -> None:
+    sc = scenario(n, jobs, seed, faults, delay)
+    runs = [cls(sc) for cls in (PerCopy, AllStreams, Traced)]
+    results = [r.run().summary for r in runs]
+    per_copy = runs[0].delivered
+    assert len(per_copy) > 1000 and len({(t, s) for t, s, _, _ in per_copy}) == len(per_copy)
+    assert per_copy == sorted(per_copy)  # (time, seq) order
+    for r, res in zip(runs[1:], results[1:]):
+        assert r.delivered == per_copy
+        assert res["digest"] == results[0]["digest"] and res["ticks"] == results[0]["ticks"]

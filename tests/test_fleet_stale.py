@@ -94,8 +94,8 @@ def test_stale_means_unchanged_and_stays_stale(seq: list[m.leader_assignment_t])
 
 def test_parked_events_are_taken_once_and_only_when_later() -> None:
     p = Parked()
-    ev = [(5.0, 1, 3, "C", b"", None), (6.0, 2, 4, "C", b"", None), (7.0, 3, 3, "C", b"", None),
-          (7.5, 4, 3, "C", b"", None)]
+    ev = [(5.0, 1, 3, "C", b"", None, None), (6.0, 2, 4, "C", b"", None, None), (7.0, 3, 3, "C", b"", None, None),
+          (7.5, 4, 3, "C", b"", None, None)]
     p.park(4.0, [e[0] for e in ev], [e[2] for e in ev], 0, {3}, "C", b"", None)  # the last one was queued
     assert p.take(3, (5.0, 1)) == [ev[2]]  # the first was already due
     assert p.take(3, (0.0, 0)) == [ev[0]]
@@ -103,7 +103,7 @@ def test_parked_events_are_taken_once_and_only_when_later() -> None:
     assert p.take(4, (0.0, 0)) == [ev[1]]
     p.park(1.0, [9.0], [4], 10, set(), "C", b"", None)
     p.park(8.0, [], [], 11, set(), "C", b"", None)  # prunes the first send: all its copies are past
-    assert p.take(4, (0.0, 0)) == [(9.0, 11, 4, "C", b"", None)]
+    assert p.take(4, (0.0, 0)) == [(9.0, 11, 4, "C", b"", None, None)]
 
 
 class RestartAfterReannouncement(FleetSim):

@@ -154,9 +154,13 @@ class EventLoop:
         """Every delivery due at ``now``, in (time, seq) order (those it causes too)."""
         events, nodes, pop, apply, n = self.events, self._node, heapq.heappop, self._apply, self.n
         while events and events[0][0] <= now:
-            ev = pop(events)
+            ev = events[0]
+            _, _, dst, channel, data, msg, rest = ev
+            if rest:  # a stream's next copy takes its place (FleetSim._enqueue)
+                heapq.heapreplace(events, rest.pop())
+            else:
+                pop(events)
             self.last_event = ev[:2]
-            _, _, dst, channel, data, msg = ev
             if dst == CONTROLLER:
                 self._control(self.controller.handle(channel, data, now))
                 continue

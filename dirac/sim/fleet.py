@@ -31,6 +31,7 @@ import gc
 import heapq
 import time as wallclock
 from collections import OrderedDict
+from itertools import repeat
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -57,6 +58,7 @@ from .results import SimResult
 from .stale import Parked, StaleMemo, stale_assignment
 
 OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
+FANOUT = 8  # a send with more copies than this is queued as one stream (FleetSim._enqueue)
 DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
 
@@ -92,6 +94,8 @@ def random_starts(grid: Grid, n: int, rng: np.random.Generator) -> list[Cell]:
 
 
 class FleetSim(FaultDriver, EventLoop):
+    fanout = FANOUT  # (a class attribute: the nodes publish while __init__ spawns them)
+
     def __init__(self, sc: Scenario, progress: Progress | None = None) -> None:
         self.sc, self.progress = sc, progress
         self.tap: Callable[[float, str, bytes], None] | None = None  # sees every publication (dirac sim --record)
@@ -106,7 +110,7 @@ class FleetSim(FaultDriver, EventLoop):
         self.controller = JobController(sc.grid, sc.jobs, step_ms=sc.step_ms, layout=sc.layout)
         self.now = 0.0
         self.seq = 0
-        self.events: list = []  # (time, seq, dst, channel, data, msg)
+        self.events: list = []  # (time, seq, dst, channel, data, msg, rest): see _enqueue
         self.last_event: tuple = (-1.0, -1)  # (time, seq) of the latest event taken off the queue
         # (channel, payload) -> decoded, the latest kept (re-sends come within a
         # few rounds: about 8 publications per robot)
@@ -212,32 +216,50 @@ class FleetSim(FaultDriver, EventLoop):
         if topic == "DIRAC_LEADER" and msg is not None:
             self._publish_assignment(src, p.channel, p.data, msg)
             return
-        events, push, seq = self.events, heapq.heappush, self.seq
-        channel, data = p.channel, p.data
+        seq, channel, data = self.seq, p.channel, p.data
         times, dsts = self.net.send_arrays(self.now, src, channel, data)  # copy k has seq seq + 1 + k
-        for k, (t, dst) in enumerate(zip(times, dsts), seq + 1):
-            push(events, (t, k, dst, channel, data, msg))
+        self._enqueue(times, range(seq + 1, seq + 1 + len(times)), dsts, channel, data, msg)
         self.seq = seq + len(times)
+
+    def _enqueue(self, times, seqs, dsts, channel: str, data: bytes, msg) -> None:
+        """Queue a send's copies (parallel sequences). A send to more than
+        ``fanout`` subscribers goes in as one stream: its copies sorted by
+        (time, seq), each entry's ``rest`` the copies after it, reversed, so
+        the queue holds only the earliest copy not yet delivered and each
+        delivery brings in the next (``_deliver``): the same (time, seq) order
+        as an entry per copy, in a queue the size of the sends in flight, not
+        of their copies (a 10,000-robot fleet's first namings: 1.3 million)."""
+        events, n = self.events, len(times)
+        if n <= self.fanout:
+            for e in zip(times, seqs, dsts, repeat(channel), repeat(data), repeat(msg), repeat(None)):
+                heapq.heappush(events, e)
+            return
+        order = sorted(range(n), key=times.__getitem__)  # (stable: equal times by seq)
+        order.reverse()
+        rest: list = []
+        rest.extend([(times[k], seqs[k], dsts[k], channel, data, msg, rest) for k in order])
+        heapq.heappush(events, rest.pop())
 
     def _publish_assignment(self, src: int, channel: str, data: bytes, msg) -> None:
         """A leader assignment to the whole fleet: only the copies that may
         change their receiver are queued, the others parked (stale.py)."""
-        events, push, seq, nodes = self.events, heapq.heappush, self.seq, self._node
+        seq, nodes = self.seq, self._node
         times, dsts = self.net.send_numpy(self.now, src, channel, data)  # copy k has seq seq + 1 + k
         known = self.stale.known(msg)
         if len(dsts) and 0 <= dsts.min() and dsts.max() < self.n:
             maybe = np.flatnonzero(~known[dsts])
         else:  # (not robots only: check every copy)
             maybe = np.arange(len(dsts))
-        queued = set()
+        queued: dict[int, tuple[float, int]] = {}  # position -> (time, dst)
         for i, dst, t in zip(maybe.tolist(), dsts[maybe].tolist(), times[maybe].tolist()):
             node = nodes[dst] if 0 <= dst < self.n else None
             if node is None or not stale_assignment(node, msg):
-                queued.add(i)
-                push(events, (t, seq + 1 + i, dst, channel, data, msg))
+                queued[i] = (t, dst)
             elif 0 <= dst < self.n:
                 known[dst] = True
-        self.parked.park(self.now, times, dsts, seq, queued, channel, data, msg)
+        at = list(queued.values())
+        self._enqueue([t for t, _ in at], [seq + 1 + i for i in queued], [d for _, d in at], channel, data, msg)
+        self.parked.park(self.now, times, dsts, seq, set(queued), channel, data, msg)
         self.seq = seq + len(times)
 
     def _decode_shared(self, p: Publish):

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..protocol.node import Node
 
-Event = tuple  # (time, seq, dst, channel, data, msg), FleetSim's event queue entry
+Event = tuple  # (time, seq, dst, channel, data, msg, rest), FleetSim's event queue entry
 
 
 def stale_assignment(node: Node, a: m.leader_assignment_t) -> bool:
@@ -101,5 +101,5 @@ class Parked:
                 t = float(s.times[i])
                 if i not in s.queued and (t, s.seq0 + 1 + i) > after:
                     s.queued.add(i)
-                    out.append((t, s.seq0 + 1 + i, dst, s.channel, s.data, s.msg))
+                    out.append((t, s.seq0 + 1 + i, dst, s.channel, s.data, s.msg, None))
         return out
