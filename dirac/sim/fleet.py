@@ -18,11 +18,12 @@ own planner and gets every copy; the digest is the same (a test checks).
 
 Not shortcuts (nothing any role sees changes): the network draws its
 random numbers ahead in blocks (the same stream), a re-announcement's
-copies are fanned out with numpy, the cyclic garbage collector is paused
-during ``run()``, a step in which a delivery alone is due skips the loop's
-other checks (event_loop.py), a snapshot's digest is checked on the bytes
-it came in (snapshot.decoded) and the hottest messages are packed by
-fastcodec (lcm-gen's bytes).
+copies are fanned out with numpy, a send to many subscribers is queued as
+one stream of its copies in (time, seq) order (``_enqueue``), the cyclic
+garbage collector is paused during ``run()``, a step in which a delivery
+alone is due skips the loop's other checks (event_loop.py), a snapshot's
+digest is checked on the bytes it came in (snapshot.decoded) and the
+hottest messages are packed by fastcodec (lcm-gen's bytes).
 """
 
 from __future__ import annotations
