@@ -140,6 +140,27 @@ def test_a_recovery_tick_is_answered_with_the_freshest_snapshot_to_the_leader_al
     assert pub(a.on_tick(tick(1, leader=4, term=T + 1), 11.0), "RECOVER_STATE") == []  # a round past ours
 
 
+def test_a_resent_recovery_tick_is_answered_when_it_asks_or_with_news():
+    """The leader lists whom it lacks (leader_recovery._unheard): a re-sent
+    tick that does not list us gets nothing we said already, one that lists
+    us or a change (a newer snapshot, another state) gets it all again."""
+    a = agent()
+    (st,) = pub(a.on_tick(tick(0), 0.0), "DB_UPDATE")
+    sn = snapshot_of([st], 0)
+    a.on_snapshot(sn, 1.0)
+    a.on_move_done(0, 9, True, 2.0)
+    a.leaders[0] = (4, T + 1)
+    asked = tick(0, leader=4, term=T + 1, members=(1, 2))
+    not_us = tick(0, leader=4, term=T + 1, members=(2,))
+    assert len(a.on_tick(asked, 10.0)) == 2  # the state and the snapshot
+    assert a.on_tick(not_us, 20.0) == []  # heard: nothing new
+    assert len(a.on_tick(asked, 30.0)) == 2  # asked again (a copy was lost)
+    a.latest[0] = snapshot_of([st], 1)  # a fresher snapshot since (a late copy)
+    (r,) = pub(a.on_tick(not_us, 40.0), "RECOVER_STATE")
+    assert r.snapshot.tick == 1
+    assert a.on_tick(not_us, 50.0) == []
+
+
 def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
     a = agent(cell=GRID.cell(2, 3))
     t0 = CFG.leader_timeout_ms + 1  # zone 0 never heard

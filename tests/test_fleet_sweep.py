@@ -49,7 +49,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (13 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (12 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -67,24 +67,25 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # recovering no longer waits for a member of its last snapshot that tells it
 # (from outside the band) it has left: 13.83 s, 71.1 ticks (median 64), 11.
 # A member's answer to a recovering leader now goes on RECOVER_STATE, which
-# the leader alone hears: fewer copies drawn from the network's stream, so
-# every run after a leader's recovery differs: 13 seeds (154 and 193 no
-# longer, 42, 172, 266 and 302 now).
+# the leader alone hears, and a re-sent recovery tick names only whom the
+# leader lacks (a member not named answers only with news): fewer copies
+# drawn from the network's stream, so every run after a leader's recovery
+# differs: 12 seeds (154, 193, 195, 354 and 425 no longer; 141, 166, 201,
+# 225, 266 and 385 now).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
     5: 'unfinished: 2/3 jobs done in 150 ticks',
-    42: 'unfinished: 2/3 jobs done in 151 ticks',
-    172: 'unfinished: 2/3 jobs done in 150 ticks',
+    141: 'unfinished: 2/3 jobs done in 150 ticks',
+    166: 'unfinished: 2/3 jobs done in 150 ticks',
     184: 'unfinished: 2/3 jobs done in 150 ticks',
-    195: 'unfinished: 2/3 jobs done in 150 ticks',
     198: 'unfinished: 2/3 jobs done in 150 ticks',
+    201: 'unfinished: 1/3 jobs done in 150 ticks',
     207: 'unfinished: 2/3 jobs done in 150 ticks',
-    249: 'unfinished: 2/3 jobs done in 150 ticks',
+    225: 'unfinished: 2/3 jobs done in 150 ticks',
+    249: 'unfinished: 1/3 jobs done in 150 ticks',
     266: 'unfinished: 2/3 jobs done in 150 ticks',
-    302: 'unfinished: 2/3 jobs done in 150 ticks',
-    354: 'unfinished: 2/3 jobs done in 150 ticks',
-    425: 'unfinished: 2/3 jobs done in 150 ticks',
-    478: 'unfinished: 2/3 jobs done in 150 ticks',
+    385: 'unfinished: 2/3 jobs done in 150 ticks',
+    478: 'unfinished: 1/3 jobs done in 150 ticks',
 }
 
 

@@ -55,3 +55,27 @@ def test_a_member_that_has_left_the_zone_is_not_waited_for():
     ldr.handle("DB_UPDATE", state(3, outside, ldr.tick, committed=4), 3.0)
     ldr.on_timer(4.0)
     assert ldr.phase == WAIT and ldr.tick == 4 and 3 not in ldr.state.cells
+
+
+def ticks(out) -> list[m.tick_t]:
+    return [m.tick_t.decode(o.data) for o in out if getattr(o, "channel", "").endswith("GLOBAL_TICK")]
+
+
+def test_a_resent_recovery_tick_asks_only_whom_it_lacks():
+    """Not robot 3, heard, whose last round is the snapshot's; robot 5, heard,
+    executed round 5, past the freshest snapshot held (4): it is asked again
+    until its fresher snapshot comes; robot 0, unheard, is asked."""
+    latest = snap.build(0, 0, TERM - 1, 4, [state(0, 9, 4), state(3, 10, 4), state(5, 11, 4)], [], [], [], [], [])
+    ldr = leader(unknown_past=False, latest=latest)
+    (first,) = ticks(ldr.on_timer(0.0))
+    assert first.tick == 5 and list(first.members) == [0, 3, 5]
+    ldr.handle("DB_UPDATE", state(3, 10, 5, committed=4), 1.0)
+    ldr.handle("DB_UPDATE", state(5, 11, 5, committed=5), 1.0)
+    (again,) = ticks(ldr.on_timer(ldr.resend_at))
+    assert again.tick == 5 and list(again.members) == [0, 5]
+    r = handover(5, 5)
+    r.handover, r.snapshot = 0, snap.build(0, 0, TERM - 1, 5, [state(5, 11, 5)], [], [], [], [], [])
+    ldr.handle("RECOVER_STATE", r, 2.0)
+    assert ldr.best.tick == 5
+    (third,) = ticks(ldr.on_timer(ldr.resend_at))
+    assert list(third.members) == [0]

@@ -73,6 +73,8 @@ class Agent(Work):
         self.moving: Move | None = None
         self.latest: dict[int, m.zone_snapshot_t] = {}
         self.last_acks: dict[int, m.tick_ack_t] = {}
+        # zone -> the last recovery answer: (leader, term, tick, state bytes, snapshot digest)
+        self.answered: dict[int, tuple] = {}
         self.heard: dict[int, float] = {}
         self.seen = RoundsSeen(config.round_ms)  # zone -> latest round heard of, and when
         self.next_report = now + config.leader_timeout_ms
@@ -151,16 +153,7 @@ class Agent(Work):
         if self.moving is not None:
             return []  # answered after the move, from the next tick's retransmission
         if t.tick < self.k:  # a new leader recovering, or late: tell it where we are
-            # (and what we finished: a zone always a tick behind our other zone
-            # would otherwise never hear of the job done on its cell)
-            out = [publish(zone_channel(t.zone, "DB_UPDATE"), self._reported(self._state(t.zone, t.tick, t.term), t))]
-            mine = self.latest.get(t.zone)
-            if mine is not None and mine.tick >= t.tick:
-                r = m.resync_response_t()
-                r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, mine.tick
-                r.accepted, r.snapshot, r.handover = True, mine, 0
-                out.append(publish(zone_channel(t.zone, "RECOVER_STATE"), r))  # (to the leader alone)
-            return out
+            return self._recovery_answer(t)
         if t.tick > self.k:  # rounds we were not part of: we waited through them
             self.stats["skipped"] += t.tick - self.k
             self.committed = t.tick - 1
@@ -175,6 +168,27 @@ class Agent(Work):
             out = self._farewells()
         self.last_sent[t.zone] = now
         return out + self._submit(t) + self._maybe_act(now)
+
+    def _recovery_answer(self, t: m.tick_t) -> list[Output]:
+        """Our state (and what we finished: a zone always a tick behind our
+        other zone would otherwise never hear of the job done on its cell),
+        and the freshest snapshot we hold if it is of the round asked or
+        later, to the leader alone. A re-sent tick that does not list us is
+        answered only with news: the leader asks again whom it lacks
+        (leader_recovery._unheard), and a snapshot is large."""
+        out = [publish(zone_channel(t.zone, "DB_UPDATE"), self._reported(self._state(t.zone, t.tick, t.term), t))]
+        mine = self.latest.get(t.zone)
+        offer = mine if mine is not None and mine.tick >= t.tick else None
+        said = (t.leader_id, t.term, t.tick, out[0].data, None if offer is None else offer.digest)
+        if self.robot not in t.members and self.answered.get(t.zone) == said:
+            return []
+        self.answered[t.zone] = said
+        if offer is not None:
+            r = m.resync_response_t()
+            r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, offer.tick
+            r.accepted, r.snapshot, r.handover = True, offer, 0
+            out.append(publish(zone_channel(t.zone, "RECOVER_STATE"), r))
+        return out
 
     def _from_elsewhere(self, t: m.tick_t) -> list[Output]:
         """The tick of a zone we are not in that still lists us (its leader

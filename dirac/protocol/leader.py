@@ -339,7 +339,7 @@ class ZoneLeader(Recovery, Membership):
                 out += self._end_recovery(now)
                 out += self._try_open(now)
             elif now >= self.resend_at:
-                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg()))
+                out.append(publish(self._ch("GLOBAL_TICK"), self._tick_msg(self._unheard())))
                 self.resend_at = now + self._gap(self.cfg.retransmit_ms)
         elif self.phase == COLLECT:
             if self._ready(now):

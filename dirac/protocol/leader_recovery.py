@@ -49,6 +49,15 @@ class Recovery:
             self.deadline = now + self.cfg.exec_timeout_ms + 2 * self.cfg.state_timeout_ms
         self.resend_at = now  # the tick goes out at the first on_timer
 
+    def _unheard(self: ZoneLeader) -> set[int]:
+        """Whom the recovery tick asks (again): the members not heard yet, and
+        those whose state says they executed a round past the freshest
+        snapshot held, so that they hold a fresher one (its copy lost). A
+        member not asked answers only with news (agent.on_tick), not with its
+        whole snapshot at each retransmission."""
+        best = -1 if self.best is None else self.best.tick
+        return (self.expected - self.states.keys()) | {r for r, s in self.states.items() if s.committed_tick > best}
+
     def _recovered_early(self: ZoneLeader, now: float) -> None:
         """Every member and the previous leader answered: no need to wait
         (for them: a floorless leader still waits for its floor)."""
