@@ -32,8 +32,8 @@ import gc
 import heapq
 import time as wallclock
 from collections import OrderedDict
-from itertools import repeat
 from dataclasses import dataclass, field
+from itertools import repeat
 from typing import Callable
 
 import numpy as np
@@ -251,16 +251,17 @@ class FleetSim(FaultDriver, EventLoop):
             maybe = np.flatnonzero(~known[dsts])
         else:  # (not robots only: check every copy)
             maybe = np.arange(len(dsts))
-        queued: dict[int, tuple[float, int]] = {}  # position -> (time, dst)
+        qi, qt, qd = [], [], []  # the copies queued: positions, times, destinations
         for i, dst, t in zip(maybe.tolist(), dsts[maybe].tolist(), times[maybe].tolist()):
             node = nodes[dst] if 0 <= dst < self.n else None
             if node is None or not stale_assignment(node, msg):
-                queued[i] = (t, dst)
+                qi.append(i)
+                qt.append(t)
+                qd.append(dst)
             elif 0 <= dst < self.n:
                 known[dst] = True
-        at = list(queued.values())
-        self._enqueue([t for t, _ in at], [seq + 1 + i for i in queued], [d for _, d in at], channel, data, msg)
-        self.parked.park(self.now, times, dsts, seq, set(queued), channel, data, msg)
+        self._enqueue(qt, [seq + 1 + i for i in qi], qd, channel, data, msg)
+        self.parked.park(self.now, times, dsts, seq, set(qi), channel, data, msg)
         self.seq = seq + len(times)
 
     def _decode_shared(self, p: Publish):
