@@ -53,8 +53,8 @@ class Recovery:
         """Whom the recovery tick asks (again): the members not heard yet, and
         those whose state says they executed a round past the freshest
         snapshot held, so that they hold a fresher one (its copy lost). A
-        member not asked answers only with news (Agent._recovery_answer), not with its
-        whole snapshot at each retransmission."""
+        member not asked answers only with news (Agent._recovery_answer),
+        not with its whole snapshot at each retransmission."""
         best = -1 if self.best is None else self.best.tick
         return (self.expected - self.states.keys()) | {r for r, s in self.states.items() if s.committed_tick > best}
 
