@@ -244,6 +244,17 @@ def test_messages_per_robot_per_tick_do_not_grow_with_the_fleet() -> None:
 
 
 # ------------------------------------------------------------ faults
+def test_a_run_ends_with_the_faults_due_by_its_last_tick() -> None:
+    """A restart due at the tick the run stops at happens: the run does not
+    end with the robot down and its jobs only on its disk (sweep seed 9266,
+    whose fleet skipped round numbers past the restart's tick)."""
+    sc = scenario(5, 10, seed=6, max_ticks=20, faults=parse_faults("crash=robot1@10,restart=robot1@20"))
+    sim = FleetSim(sc)
+    res = sim.run()
+    assert sim.max_tick == 20 and "restart robot 1" in "\n".join(res.fault_log), res.fault_log
+    assert 1 in sim.nodes and not sim.crashed and res.summary["jobs_lost"] == 0
+
+
 def test_faults_from_a_spec_are_logged() -> None:
     spec = "crash=robot1@10,restart=robot1@20,partition=robot0+robot2@25-35,lossburst=0.5@38-44"
     sc = scenario(5, 10, seed=6, faults=parse_faults(spec))

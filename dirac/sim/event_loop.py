@@ -50,6 +50,10 @@ class EventLoop:
             w = self._world_next() if self._world_dirty else self._world_due
             self._step(w is not None and w <= t)
             if self._ctl_done or self.max_tick >= sc.max_ticks:
+                # the faults due by the last tick happen (a round-number skip
+                # can pass a restart's tick in this step; the robot's disk
+                # holds its zones' jobs: sweep seed 9266)
+                self._faults()
                 break
             steps += 1
             if steps % GC_STEPS == 0:
