@@ -74,18 +74,18 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # 225, 266 and 385 now).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    5: 'unfinished: 2/3 jobs done in 150 ticks',
-    141: 'unfinished: 2/3 jobs done in 150 ticks',
-    166: 'unfinished: 2/3 jobs done in 150 ticks',
-    184: 'unfinished: 2/3 jobs done in 150 ticks',
-    198: 'unfinished: 2/3 jobs done in 150 ticks',
-    201: 'unfinished: 1/3 jobs done in 150 ticks',
-    207: 'unfinished: 2/3 jobs done in 150 ticks',
-    225: 'unfinished: 2/3 jobs done in 150 ticks',
-    249: 'unfinished: 1/3 jobs done in 150 ticks',
-    266: 'unfinished: 2/3 jobs done in 150 ticks',
-    385: 'unfinished: 2/3 jobs done in 150 ticks',
-    478: 'unfinished: 1/3 jobs done in 150 ticks',
+    5: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
+    141: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 157
+    166: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
+    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
+    198: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 167
+    201: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 161
+    207: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
+    225: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 192
+    249: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 184
+    266: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 156
+    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 167
+    478: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 197
 }
 
 

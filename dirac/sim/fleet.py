@@ -235,10 +235,9 @@ class FleetSim(FaultDriver, EventLoop):
             for e in zip(times, seqs, dsts, repeat(channel), repeat(data), repeat(msg), repeat(None)):
                 heapq.heappush(events, e)
             return
-        order = sorted(range(n), key=times.__getitem__)  # (stable: equal times by seq)
-        order.reverse()
-        rest: list = []
-        rest.extend([(times[k], seqs[k], dsts[k], channel, data, msg, rest) for k in order])
+        rest: list = []  # (descending: (time, seq) is unique, so the sort never compares further)
+        rest.extend(sorted(zip(times, seqs, dsts, repeat(channel), repeat(data), repeat(msg), repeat(rest)),
+                           reverse=True))
         heapq.heappush(events, rest.pop())
 
     def _publish_assignment(self, src: int, channel: str, data: bytes, msg) -> None:
