@@ -30,7 +30,7 @@ from .io import Move, Output, Persist, publish
 from .jobs import CostFn, choose_bids
 from .planner import ZonePlanner
 from .rounds_seen import RoundsSeen
-from .snapshot import intact, listed, newer
+from .snapshot import intact, listed, newer, offered
 from .wire import zone_channel
 
 S = m.agent_state_t
@@ -184,10 +184,7 @@ class Agent(Work):
             return []
         self.answered[t.zone] = said
         if offer is not None:
-            r = m.resync_response_t()
-            r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, offer.tick
-            r.accepted, r.snapshot, r.handover = True, offer, 0
-            out.append(publish(zone_channel(t.zone, "RECOVER_STATE"), r))
+            out.append(publish(zone_channel(t.zone, "RECOVER_STATE"), offered(self.robot, t.zone, t.leader_id, t.term, offer)))
         return out
 
     def _from_elsewhere(self, t: m.tick_t) -> list[Output]:

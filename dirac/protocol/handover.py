@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import dirac_msgs as m
 
 from .io import Output, publish
+from .snapshot import offered
 from .wire import zone_channel
 
 if TYPE_CHECKING:
@@ -72,7 +73,4 @@ class Handover:
         if t.leader_id == self.robot or t.term <= snap.term:
             return []
         self.handover[t.zone] = (snap, min(until, now + 2 * self.cfg.state_timeout_ms))  # its recovery's span
-        r = m.resync_response_t()
-        r.robot_id, r.zone, r.leader_id, r.term, r.tick = self.robot, t.zone, t.leader_id, t.term, snap.tick
-        r.accepted, r.snapshot, r.handover = True, snap, 1
-        return [publish(zone_channel(t.zone, "RECOVER_STATE"), r)]
+        return [publish(zone_channel(t.zone, "RECOVER_STATE"), offered(self.robot, t.zone, t.leader_id, t.term, snap, 1))]

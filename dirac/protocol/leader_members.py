@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import dirac_msgs as m
 
 from .io import Output, publish
+from .snapshot import offered
 from .wire import zone_channel
 
 if TYPE_CHECKING:
@@ -90,10 +91,7 @@ class Membership:
             self._seat_joiners()
         if self.snapshot is None or self.phase == RECOVER:
             return []
-        r = m.resync_response_t()
-        r.robot_id, r.zone, r.leader_id, r.term, r.tick = j.robot_id, self.zone, self.me, self.term, self.snapshot.tick
-        r.accepted, r.snapshot, r.handover = True, self.snapshot, 0
-        return [publish(zone_channel(self.zone, "RESYNC"), r)]
+        return [publish(zone_channel(self.zone, "RESYNC"), offered(j.robot_id, self.zone, self.me, self.term, self.snapshot))]
 
     def _seat_joiners(self: ZoneLeader) -> None:
         if self.phase == RECOVER:

@@ -135,6 +135,17 @@ def blocked_cells(snap: m.zone_snapshot_t) -> frozenset[Cell]:
     return frozenset(snap.dead_cells)
 
 
+def offered(robot: int, zone: int, leader: int, term: int, snap: m.zone_snapshot_t,
+            handover: int = 0) -> m.resync_response_t:
+    """``snap`` in a resync: a leader's answer to a joiner (``robot``: the
+    joiner), or a member's or previous leader's offer to a recovering one
+    (``robot``: the sender; ``handover`` 1 for the previous leader's)."""
+    r = m.resync_response_t()
+    r.robot_id, r.zone, r.leader_id, r.term, r.tick = robot, zone, leader, term, snap.tick
+    r.accepted, r.snapshot, r.handover = True, snap, handover
+    return r
+
+
 def newer(a: m.zone_snapshot_t | None, b: m.zone_snapshot_t | None) -> bool:
     """Is ``a`` a later agreed state than ``b``?"""
     if a is None:
