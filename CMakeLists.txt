@@ -102,3 +102,13 @@ add_library(dirac_can_c STATIC ${CAN_GEN}/dirac_can.c)
 target_include_directories(dirac_can_c PUBLIC ${CAN_GEN})
 install(FILES ${CAN_GEN}/dirac_can.h DESTINATION dirac_msgs/include)
 install(FILES ${CAN_GEN}/dirac_can.c DESTINATION dirac_msgs/src)
+
+# The simulator's huge-page arena allocator (native/hugearena.c; dirac/sim/arenas.py
+# loads it with ctypes): plain C and libc, no Python headers, so one build serves
+# every CPython. Linux only (madvise MADV_HUGEPAGE); elsewhere it is not built and
+# arenas.install() says so.
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  add_library(dirac_hugearena SHARED native/hugearena.c)
+  target_compile_options(dirac_hugearena PRIVATE -O2 -Wall -Wextra -Werror)
+  install(TARGETS dirac_hugearena LIBRARY DESTINATION dirac_native)
+endif()

@@ -66,6 +66,7 @@ from common import (
 )
 
 from dirac.jobs_stream import random_jobs
+from dirac.sim import arenas
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
 from dirac.world.grid import Grid
 from dirac.world.movingai import read_map
@@ -456,7 +457,8 @@ def target_lines(records: Sequence[Record]) -> list[str]:
 
 
 def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[Record], seed: int,
-           quick: bool, wall: float, extra_notes: Sequence[str] = (), breakdown: Breakdown | None = None) -> str:
+           quick: bool, wall: float, extra_notes: Sequence[str] = (), breakdown: Breakdown | None = None,
+           huge: str = "off") -> str:
     shortcuts = sorted({r.shortcuts for r in records if r.shortcuts})
     lines = [
         "# Scale benchmark: the fleet protocol on LoRR warehouse_large", "",
@@ -469,7 +471,9 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "(robots/zone: mean, and the most any zone's core holds at the start), "
         f"ceil(N/10 x ticks/30) uniform jobs released uniformly over the first ticks x 100 ms "
         "(the same arrival rate per robot in every row), the run stopped at max_ticks. "
-        f"Simulator shortcuts on: {'; '.join(shortcuts) or 'unknown'}."),
+        f"Simulator shortcuts on: {'; '.join(shortcuts) or 'unknown'}. "
+        f"Python's object arenas on huge pages (dirac/sim/arenas.py: where objects live, never what a run does; "
+        f"`--no-huge-arenas` keeps them on 4 KiB pages): {huge}."),
         "",
         ("Times are wall clock on a shared 2-core machine, measured around `FleetSim()` (setup: spawning the "
         "nodes) and `run()`, with a stamp when each tick is first reached: start-up = run() until the first "
@@ -557,6 +561,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--breakdown", type=int, default=BREAKDOWN, metavar="N",
                     help=f"run the N-robot row again with a stopwatch on each part (default {BREAKDOWN}; 0: not)")
     ap.add_argument("--map", type=Path, help=f"the map (default: {MAP_NAME} under <data>/mapf/lorr)")
+    ap.add_argument("--no-huge-arenas", action="store_true",
+                    help="keep Python's object arenas on 4 KiB pages (dirac/sim/arenas.py), for an A/B")
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help=f"shared data dir (default {DEFAULT_DATA})")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output dir (default {DEFAULT_OUT})")
     args = ap.parse_args(argv)
@@ -585,9 +591,10 @@ def main(argv: Sequence[str] | None = None) -> int:
               "(the League of Robot Runners data is not installed)", flush=True)
         return 0
     meta = run_meta(sys.argv if argv is None else ["scale_bench.py", *argv])
+    huge = "off (--no-huge-arenas)" if args.no_huge_arenas else arenas.install()
     grid = read_map(map_path)
     print(f"scale benchmark: {map_path} ({grid.height}x{grid.width}, {len(grid.free_cells())} free cells), "
-          f"seed {args.seed}, budget {args.budget:.0f} s per row", flush=True)
+          f"seed {args.seed}, budget {args.budget:.0f} s per row, huge-page arenas {huge}", flush=True)
     progress = Progress(len(args.robot_list) + (1 if args.breakdown else 0))
     records: list[Record] = []
     for n in args.robot_list:
@@ -620,13 +627,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     wall = time.perf_counter() - started
     extra = [] if args.quick or args.ticks else [
         f"{r.robots} robots: {TICKS_NOTES[r.robots]}" for r in records if r.robots in TICKS_NOTES]
-    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra, breakdown)
+    if huge.startswith("on"):
+        huge += f", {arenas.huge_kb() / 1024:.0f} MB of the process on 2 MiB pages at the end"
+    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra, breakdown, huge)
     print()
     print(summary, flush=True)
     md, js, png = args.out / "scale.md", args.out / "scale.json", args.out / "scale.png"
     write_text(md, summary)
     write_json(js, {
-        "benchmark": "scale", "meta": meta, "wall_s": wall,
+        "benchmark": "scale", "meta": meta, "wall_s": wall, "huge_arenas": huge,
         "settings": {"quick": args.quick, "robots": args.robot_list, "seed": args.seed, "map": str(map_path),
                      "budget_s": args.budget, "zone_target": ZONE_TARGET, "overlap": OVERLAP,
                      "jobs_per_robot_per_tick": JOBS_PER_ROBOT_PER_TICK, "faults": "none", "balance": True},

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from ..jobs_stream import random_jobs, read_jobs
+from ..sim import arenas
 from ..sim.faults import FaultPlan, parse_faults, random_faults
 from ..sim.fleet import FleetSim, Scenario, random_starts
 from ..world.maps import load_paper_map
@@ -43,6 +44,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-ticks", type=int, default=2000, metavar="K")
     p.add_argument("--no-shortcuts", action="store_true",
                    help="every robot decodes every payload and runs its own planner")
+    p.add_argument("--no-huge-arenas", action="store_true",
+                   help="keep Python's object arenas on small pages (dirac/sim/arenas.py; the run is the same)")
     p.add_argument("--sweep", type=int, metavar="N", help="run N seeds from --seed with random faults")
     p.add_argument("--json", action="store_true")
     p.add_argument("--record", metavar="FILE",
@@ -65,6 +68,7 @@ def scenario(args: argparse.Namespace, seed: int, faults: FaultPlan | None = Non
 
 
 def run(args: argparse.Namespace) -> int:
+    huge = "off: --no-huge-arenas" if args.no_huge_arenas else arenas.install()
     if args.sweep:
         if args.record:
             raise ValueError("--record records one run, not a --sweep")
@@ -79,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         if log is not None:
             log.close()
     progress.close()
+    res.summary["huge_arenas"] = huge  # (where objects live: never what the run does)
     emit(res.summary, args.json, f"dirac sim: {args.agents} robots, {len(sc.jobs)} jobs, seed {args.seed}")
     s = res.summary
     if not args.json:
