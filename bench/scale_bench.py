@@ -26,6 +26,8 @@ as the result's summary counts them.
     .venv/bin/python bench/scale_bench.py --robots 100,1000 --ticks 20 --repeat 1 --breakdown 0
 
 A short row runs several times and counts its median run (``REPEAT``); the
+100-robot row runs again after the others (the growth target divides by its
+runs before and after, pooled: the machine drifts in minutes); the
 1,000-robot row then runs once more with each part of the simulator's work
 timed (``--breakdown``, bench/breakdown.py): where a robot-tick goes.
 
@@ -412,8 +414,19 @@ def traffic_table(records: Sequence[Record]) -> str:
     return markdown_table(headers, body)
 
 
-def target_lines(records: Sequence[Record]) -> list[str]:
-    """Each target beside the figure it is about, with met / NOT met."""
+def pooled(before: Record, after: Record | None) -> float | None:
+    """The median us/robot-tick of the 100-robot row's runs before and after the others together."""
+    runs = sorted([*(before.runs_us or [before.us_per_robot_tick]),
+                   *((after.runs_us or [after.us_per_robot_tick]) if after is not None else [])])
+    runs = [r for r in runs if r]
+    return (runs[(len(runs) - 1) // 2] + runs[len(runs) // 2]) / 2 if runs else None
+
+
+def target_lines(records: Sequence[Record], after: Record | None = None) -> list[str]:
+    """Each target beside the figure it is about, with met / NOT met. ``after``:
+    the 100-robot row run again after the others (the machine's speed drifts
+    over a run of minutes: the growth is given against both, and judged
+    against their runs pooled)."""
     def row(n: int) -> Record | None:
         return next((r for r in records if r.robots == n and r.status != "error"), None)
 
@@ -425,10 +438,15 @@ def target_lines(records: Sequence[Record]) -> list[str]:
                    f"({'met' if met else f'NOT met, {TARGET_TICKS_PER_S / big.ticks_per_s:.0f}x short'})")
     else:
         out.append("ticks/s at 10,000 robots: not measured (no 10,000-robot row)")
-    if base and big and base.us_per_robot_tick and big.us_per_robot_tick:
-        g = big.us_per_robot_tick / base.us_per_robot_tick
+    if base and big and base.us_per_robot_tick and big.us_per_robot_tick and (after is None or after.us_per_robot_tick):
+        p = pooled(base, after) if after is not None else base.us_per_robot_tick
+        g = big.us_per_robot_tick / p
+        again = "" if after is None else (
+            f" (the 100-robot row's {len(base.runs_us or [0]) + len(after.runs_us or [0])} runs before and after the "
+            f"others pooled; before: {base.us_per_robot_tick:.0f} us = {big.us_per_robot_tick / base.us_per_robot_tick:.2f}x, "
+            f"after: {after.us_per_robot_tick:.0f} us = {big.us_per_robot_tick / after.us_per_robot_tick:.2f}x)")
         out.append(f"per-robot cost growth 100 -> 10,000 robots <= {TARGET_GROWTH:g}x: "
-                   f"{base.us_per_robot_tick:.0f} -> {big.us_per_robot_tick:.0f} us/robot-tick = {g:.2f}x "
+                   f"{p:.0f} -> {big.us_per_robot_tick:.0f} us/robot-tick = {g:.2f}x{again} "
                    f"({'met' if g <= TARGET_GROWTH else 'NOT met'})")
     if base and big and base.us_per_robot_tick_late and big.us_per_robot_tick_late:
         g = big.us_per_robot_tick_late / base.us_per_robot_tick_late
@@ -458,7 +476,7 @@ def target_lines(records: Sequence[Record]) -> list[str]:
 
 def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[Record], seed: int,
            quick: bool, wall: float, extra_notes: Sequence[str] = (), breakdown: Breakdown | None = None,
-           huge: str = "off") -> str:
+           huge: str = "off", after: Record | None = None) -> str:
     shortcuts = sorted({r.shortcuts for r in records if r.shortcuts})
     lines = [
         "# Scale benchmark: the fleet protocol on LoRR warehouse_large", "",
@@ -484,8 +502,9 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "goal, one full-map BFS each); `whole run` = the result's wall_s / (ticks x N), start-up included. "
         "A short row runs several times (" + ", ".join(f"{n} robots {k}x" for n, k in REPEAT.items())
         + "; `runs`: how many, and their us/robot-tick, min-max) and its median run is the row: a 2-second "
-        "row catches this shared machine's fast and slow moments, and the growth target divides by it; every "
-        "run of a row must give the same digest. "
+        "row catches this shared machine's fast and slow moments; the 100-robot row runs again after the "
+        "others (the machine drifts over minutes), and the growth target divides by the median of its runs "
+        "before and after; every run of a row must give the same digest. "
         "msg/robot/tick = publications after the first move / (ticks x N); `whole run` = the result's summary "
         "(start-up included); zones/robot = the zones a robot belongs to (mean over robots, sampled at each "
         "tick), and msg/zone membership/tick = msg/robot/tick / zones/robot; heard/robot/tick = copies "
@@ -496,7 +515,7 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "## Time", "", timing_table(records), "",
         "## Traffic and safety", "", traffic_table(records), "",
         "## Targets (printed, not asserted)", "",
-        *[f"- {t}" for t in target_lines(records)], "",
+        *[f"- {t}" for t in target_lines(records, after)], "",
         *(["## Where a robot-tick goes", "", *breakdown_lines(breakdown, records), ""] if breakdown else []),
         "## Notes", "",
     ]
@@ -595,7 +614,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     grid = read_map(map_path)
     print(f"scale benchmark: {map_path} ({grid.height}x{grid.width}, {len(grid.free_cells())} free cells), "
           f"seed {args.seed}, budget {args.budget:.0f} s per row, huge-page arenas {huge}", flush=True)
-    progress = Progress(len(args.robot_list) + (1 if args.breakdown else 0))
+    again = 1 if len(args.robot_list) > 1 and args.robot_list[0] == 100 else 0  # the 100-robot row again, last
+    progress = Progress(len(args.robot_list) + again + (1 if args.breakdown else 0))
     records: list[Record] = []
     for n in args.robot_list:
         wanted = args.ticks or (QUICK_TICKS if args.quick else TICKS).get(n, 30)
@@ -618,6 +638,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                           + (f" UNSAFE {rec.violations}" if rec.violations else ""))
         if rec.shortcuts:
             print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
+    after = None
+    first = records[0] if records else None
+    if first is not None and first.robots == 100 and len(records) > 1 and first.status != "error":
+        reps = args.repeat or REPEAT.get(100, 1)
+        progress.start(f"100 robots again, {first.ticks} ticks, {reps} runs (the machine's drift since)")
+        after = repeated([run_one(grid, 100, first.ticks, args.seed, None) for _ in range(reps)])
+        progress.done(f"{fmt(after.us_per_robot_tick, 0)} us/robot-tick (before the others: "
+                      f"{fmt(first.us_per_robot_tick, 0)}), digest {(after.digest or '–')[:16]}"
+                      + ("" if after.digest == first.digest else " NOT THE SAME"))
     breakdown = None
     if args.breakdown:
         bt = args.ticks or (QUICK_TICKS if args.quick else TICKS).get(args.breakdown, 30)
@@ -629,7 +658,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{r.robots} robots: {TICKS_NOTES[r.robots]}" for r in records if r.robots in TICKS_NOTES]
     if huge.startswith("on"):
         huge += f", {arenas.huge_kb() / 1024:.0f} MB of the process on 2 MiB pages at the end"
-    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra, breakdown, huge)
+    summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra, breakdown, huge, after)
     print()
     print(summary, flush=True)
     md, js, png = args.out / "scale.md", args.out / "scale.json", args.out / "scale.png"
@@ -642,6 +671,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "targets": {"ticks_per_s_at_10000": TARGET_TICKS_PER_S, "per_robot_growth_100_to_10000": TARGET_GROWTH,
                     "messages_per_robot_per_tick": "constant"},
         "records": [asdict(r) for r in records],
+        "first_row_again": None if after is None else asdict(after),
         "breakdown": None if breakdown is None else {
             "robots": breakdown.record.robots, "ticks": breakdown.record.ticks,
             "us_per_robot_tick": breakdown.record.us_per_robot_tick, "digest": breakdown.record.digest,
