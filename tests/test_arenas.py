@@ -6,15 +6,12 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from dirac.sim import arenas
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="huge-page arenas: Linux only")
-
-MB = 1 << 20
 
 
 def test_the_allocator_is_built_and_installs_once():
