@@ -528,19 +528,21 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
     return "\n".join(lines) + "\n"
 
 
-def plot(path: Path, records: Sequence[Record]) -> None:
+def plot(path: Path, records: Sequence[Record], after: Record | None = None) -> None:
     ok = [r for r in records if r.status != "error"]
     if not ok:
         return
     groups = [f"{r.robots} robots ({r.zones})" for r in ok]
-    base = next((r.us_per_robot_tick for r in ok if r.robots == 100 and r.us_per_robot_tick), None)
+    first = next((r for r in ok if r.robots == 100 and r.us_per_robot_tick), None)
+    base = None if first is None else pooled(first, after) if after is not None else first.us_per_robot_tick
     base_msgs = next((r.msgs_per_robot_tick for r in ok if r.robots == 100 and r.msgs_per_robot_tick), None)
     panels = [
         BarPanel("wall time per robot per tick, after the first move (target: <= 1.5x the 100-robot row)",
                  "microseconds", groups, {"us / robot-tick": [r.us_per_robot_tick for r in ok],
                                           "second half of the ticks": [r.us_per_robot_tick_late for r in ok],
                                           "whole run (start-up included)": [r.us_per_robot_tick_whole for r in ok]},
-                 [base * TARGET_GROWTH if base else None for _ in ok], "1.5x the 100-robot row"),
+                 [base * TARGET_GROWTH if base else None for _ in ok],
+                 "1.5x the 100-robot row" + (" (its runs before\nand after the others)" if after is not None else "")),
         BarPanel("ticks per second after the first move (target: >= 1 at 10,000 robots)", "ticks / s", groups,
                  {"ticks/s": [r.ticks_per_s for r in ok]},
                  [TARGET_TICKS_PER_S if r.robots >= 10000 else None for r in ok], "target", log=True),
@@ -680,7 +682,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     })
     written = [md, js]
     try:
-        plot(png, records)
+        plot(png, records, after)
         if png.is_file():
             written.append(png)
     except Exception as exc:  # noqa: BLE001 - the tables are written anyway
