@@ -28,7 +28,7 @@ HELP = "run a scenario as real processes (world, agents, job controller)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    sim.add_arguments(p)
+    sim.add_arguments(p, arenas_flag=False)
     p.add_argument("--isolate", action="store_true", help="a private network namespace for the run (root)")
     p.add_argument("--transport", default="lcm", choices=("lcm", "dds"), help="the robots' bus (default lcm)")
     p.add_argument("--lcm-url", help="udpm://... (needs --isolate) or tcpq://127.0.0.1:PORT")

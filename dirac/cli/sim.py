@@ -26,7 +26,9 @@ HELP = "simulate a whole fleet (protocol, faults, jobs) in one process"
 UNFINISHED = 3  # exit status: no invariant broken, but jobs left within --max-ticks (1: violated, 2: bad input)
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
+def add_arguments(p: argparse.ArgumentParser, arenas_flag: bool = True) -> None:
+    """``dirac sim``'s options (``dirac launch`` shares them, but for
+    ``--no-huge-arenas``: its robots are processes of their own)."""
     where = p.add_mutually_exclusive_group()
     where.add_argument("--map", help="MovingAI .map file")
     where.add_argument("--paper", action="store_true", help="the paper's 30x30 map (the default)")
@@ -44,8 +46,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-ticks", type=int, default=2000, metavar="K")
     p.add_argument("--no-shortcuts", action="store_true",
                    help="every robot decodes every payload and runs its own planner")
-    p.add_argument("--no-huge-arenas", action="store_true",
-                   help="keep Python's object arenas on small pages (dirac/sim/arenas.py; the run is the same)")
+    if arenas_flag:
+        p.add_argument("--no-huge-arenas", action="store_true",
+                       help="keep Python's object arenas on small pages (dirac/sim/arenas.py; the run is the same)")
     p.add_argument("--sweep", type=int, metavar="N", help="run N seeds from --seed with random faults")
     p.add_argument("--json", action="store_true")
     p.add_argument("--record", metavar="FILE",
