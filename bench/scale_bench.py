@@ -490,8 +490,8 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         f"ceil(N/10 x ticks/30) uniform jobs released uniformly over the first ticks x 100 ms "
         "(the same arrival rate per robot in every row), the run stopped at max_ticks. "
         f"Simulator shortcuts on: {'; '.join(shortcuts) or 'unknown'}. "
-        f"Python's object arenas on huge pages (dirac/sim/arenas.py: where objects live, never what a run does; "
-        f"`--no-huge-arenas` keeps them on 4 KiB pages): {huge}."),
+        f"Python's object arenas and glibc's malloc on huge pages (dirac/sim/arenas.py: where objects live, "
+        f"never what a run does; `--no-huge-arenas` keeps both on 4 KiB pages): {huge}."),
         "",
         ("Times are wall clock on a shared 2-core machine, measured around `FleetSim()` (setup: spawning the "
         "nodes) and `run()`, with a stamp when each tick is first reached: start-up = run() until the first "
@@ -583,7 +583,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                     help=f"run the N-robot row again with a stopwatch on each part (default {BREAKDOWN}; 0: not)")
     ap.add_argument("--map", type=Path, help=f"the map (default: {MAP_NAME} under <data>/mapf/lorr)")
     ap.add_argument("--no-huge-arenas", action="store_true",
-                    help="keep Python's object arenas on 4 KiB pages (dirac/sim/arenas.py), for an A/B")
+                    help="keep Python's object arenas and glibc's malloc on 4 KiB pages (dirac/sim/arenas.py), "
+                         "for an A/B")
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help=f"shared data dir (default {DEFAULT_DATA})")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output dir (default {DEFAULT_OUT})")
     args = ap.parse_args(argv)
@@ -604,6 +605,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    if argv is None and not args.no_huge_arenas:
+        arenas.restart_with_huge_malloc()  # (only a process started so has glibc's malloc on huge pages)
     started = time.perf_counter()
     map_path = args.map or find_map(args.data)
     if map_path is None or not map_path.is_file():
@@ -612,10 +615,11 @@ def main(argv: Sequence[str] | None = None) -> int:
               "(the League of Robot Runners data is not installed)", flush=True)
         return 0
     meta = run_meta(sys.argv if argv is None else ["scale_bench.py", *argv])
-    huge = "off (--no-huge-arenas)" if args.no_huge_arenas else arenas.install()
+    huge = "off (--no-huge-arenas)" if args.no_huge_arenas else \
+        f"arenas {arenas.install()}, malloc {arenas.huge_malloc()}"
     grid = read_map(map_path)
     print(f"scale benchmark: {map_path} ({grid.height}x{grid.width}, {len(grid.free_cells())} free cells), "
-          f"seed {args.seed}, budget {args.budget:.0f} s per row, huge-page arenas {huge}", flush=True)
+          f"seed {args.seed}, budget {args.budget:.0f} s per row, huge pages: {huge}", flush=True)
     again = 1 if len(args.robot_list) > 1 and args.robot_list[0] == 100 else 0  # the 100-robot row again, last
     progress = Progress(len(args.robot_list) + again + (1 if args.breakdown else 0))
     records: list[Record] = []
@@ -658,7 +662,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     wall = time.perf_counter() - started
     extra = [] if args.quick or args.ticks else [
         f"{r.robots} robots: {TICKS_NOTES[r.robots]}" for r in records if r.robots in TICKS_NOTES]
-    if huge.startswith("on"):
+    if not args.no_huge_arenas:
         huge += f", {arenas.huge_kb() / 1024:.0f} MB of the process on 2 MiB pages at the end"
     summary = report(meta, map_path, grid, records, args.seed, args.quick, wall, extra, breakdown, huge, after)
     print()

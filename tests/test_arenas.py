@@ -1,9 +1,11 @@
 """dirac/sim/arenas.py and native/hugearena.c: pymalloc's arenas from one
-huge-page region, the same run with or without."""
+huge-page region, glibc's malloc on huge pages through a restart, the same
+run with or without."""
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -87,5 +89,75 @@ def test_a_run_is_the_same_with_or_without_the_allocator():
         out[flags] = json.loads(p.stdout.strip().splitlines()[-1])
     on, off = out[()], out[("--no-huge-arenas",)]
     assert on["huge_arenas"].startswith("on") and off["huge_arenas"] == "off: --no-huge-arenas"
+    blocker = arenas._restart_blocker()
+    assert on["huge_malloc"] == (f"on ({arenas.MALLOC_TUNABLE})" if blocker is None else f"off: {blocker}")
+    assert off["huge_malloc"] == "off: --no-huge-arenas"
     assert on["digest"] == off["digest"]
     assert on["jobs_done"] == off["jobs_done"] == 20
+
+
+RESTART = """
+import json, os
+from pathlib import Path
+from dirac.sim import arenas
+print("started", flush=True)
+arenas.restart_with_huge_malloc()
+blobs = [bytes(4000) + i.to_bytes(4, "little") for i in range(16000)]  # 64 MB: malloc's, not pymalloc's (> 512 B)
+kb, inside = 0, False
+for line in Path("/proc/self/smaps").read_text().splitlines():  # AnonHugePages of malloc's [heap]
+    f = line.split()
+    if "-" in f[0] and ":" not in f[0]:
+        inside = f[-1] == "[heap]"
+    elif inside and f[0] == "AnonHugePages:":
+        kb += int(f[1])
+print(json.dumps({"tunables": os.environ.get("GLIBC_TUNABLES"), "restarted": os.environ.get(arenas.RESTARTED),
+                  "status": arenas.huge_malloc(), "heap_huge_kb": kb}))
+"""
+
+
+def restarted(tunables: str | None) -> tuple[int, dict]:
+    """RESTART in a fresh process (GLIBC_TUNABLES as given): how often it started, and what it found."""
+    env = {k: v for k, v in os.environ.items() if k not in ("GLIBC_TUNABLES", arenas.RESTARTED)}
+    if tunables is not None:
+        env["GLIBC_TUNABLES"] = tunables
+    p = subprocess.run([sys.executable, "-c", RESTART], capture_output=True, text=True, timeout=120, check=True,
+                       env=env)
+    lines = p.stdout.strip().splitlines()
+    return lines.count("started"), json.loads(lines[-1])
+
+
+@pytest.fixture(scope="module")
+def restartable() -> None:
+    env_free = arenas._restart_blocker()
+    if env_free is not None and env_free != "already on":
+        pytest.skip(f"glibc's malloc cannot go on huge pages here: {env_free}")
+
+
+def test_a_program_restarts_once_with_mallocs_huge_pages_and_its_heap_is_on_them(restartable):
+    starts, out = restarted(None)
+    assert starts == 2  # the program, then the program again: never a third time
+    assert out["tunables"] == arenas.MALLOC_TUNABLE and out["restarted"] == "1"
+    assert out["status"] == f"on ({arenas.MALLOC_TUNABLE})"
+    assert out["heap_huge_kb"] >= 32 * 1024  # most of the 64 MB malloc took is on 2 MiB pages
+
+
+def test_other_tunables_are_kept_and_a_process_started_so_is_not_restarted(restartable):
+    starts, out = restarted("glibc.malloc.tcache_count=5")
+    assert starts == 2 and out["tunables"] == f"glibc.malloc.tcache_count=5:{arenas.MALLOC_TUNABLE}"
+    starts, out = restarted(f"glibc.malloc.tcache_count=5:{arenas.MALLOC_TUNABLE}")
+    assert starts == 1 and out["restarted"] is None and out["status"].startswith("on")
+
+
+def test_without_the_restart_mallocs_heap_is_on_small_pages(restartable):
+    """What the restart is for: glibc reads GLIBC_TUNABLES only as a process
+    starts, and without it nothing advises malloc's heap (THP 'madvise')."""
+    if arenas.thp_setting() != "madvise":
+        pytest.skip(f"transparent huge pages: {arenas.thp_setting()} (the kernel decides without advice)")
+    env = {k: v for k, v in os.environ.items() if k != "GLIBC_TUNABLES"}
+    env[arenas.RESTARTED] = "1"  # as if restarted, with the tunable lost: it must not restart again
+    p = subprocess.run([sys.executable, "-c", RESTART], capture_output=True, text=True, timeout=120, check=True,
+                       env=env)
+    lines = p.stdout.strip().splitlines()
+    out = json.loads(lines[-1])
+    assert lines.count("started") == 1 and out["heap_huge_kb"] < 8 * 1024
+    assert out["status"].startswith("off: restarted once")

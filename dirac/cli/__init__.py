@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..sim import arenas
 from ..world.errors import MapFormatError
 from ..world.grid import CellError
 from . import demo, launch, lifelong, mapf, render, sim, spy, viz
@@ -27,6 +28,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if argv is None and args.command == "sim" and not args.no_huge_arenas:
+        # the command line's own process (not a caller's): glibc's malloc on
+        # huge pages too, which only a process started so can have (arenas.py)
+        arenas.restart_with_huge_malloc()
     try:
         return args.run(args)
     except (MapFormatError, CellError, ValueError, OSError) as e:

@@ -48,7 +48,8 @@ def add_arguments(p: argparse.ArgumentParser, arenas_flag: bool = True) -> None:
                    help="every robot decodes every payload and runs its own planner")
     if arenas_flag:
         p.add_argument("--no-huge-arenas", action="store_true",
-                       help="keep Python's object arenas on small pages (dirac/sim/arenas.py; the run is the same)")
+                       help="keep Python's object arenas and glibc's malloc on small pages "
+                            "(dirac/sim/arenas.py; the run is the same)")
     p.add_argument("--sweep", type=int, metavar="N", help="run N seeds from --seed with random faults")
     p.add_argument("--json", action="store_true")
     p.add_argument("--record", metavar="FILE",
@@ -87,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
             log.close()
     progress.close()
     res.summary["huge_arenas"] = huge  # (where objects live: never what the run does)
+    res.summary["huge_malloc"] = "off: --no-huge-arenas" if args.no_huge_arenas else arenas.huge_malloc()
     emit(res.summary, args.json, f"dirac sim: {args.agents} robots, {len(sc.jobs)} jobs, seed {args.seed}")
     s = res.summary
     if not args.json:

@@ -14,12 +14,22 @@ It changes where objects live, never what a run does: the same digest with
 or without. It is process-wide and for good, so only programs call it (``dirac
 sim``, the benchmarks), never the simulator itself. Where the kernel's THP
 setting is ``never`` the region is on small pages and nothing is gained.
+
+The rest of the heap (objects over 512 bytes: dict tables, lists, payloads)
+comes from glibc's malloc, on 4 KiB pages unless the process started with
+``GLIBC_TUNABLES=glibc.malloc.hugetlb=1`` (glibc >= 2.35 then advises what
+it takes from the kernel ``MADV_HUGEPAGE``). glibc reads that once, as the
+process starts, so ``restart_with_huge_malloc()`` starts the program again
+with it, once, before it does anything: 8-24 % off a 10,000-robot tick,
+nothing at 100 robots (three and five alternating pairs, the same digest).
 """
 
 from __future__ import annotations
 
 import ctypes
 import importlib.util
+import os
+import platform
 import sys
 from pathlib import Path
 
@@ -27,6 +37,8 @@ LIBRARY = "libdirac_hugearena.so"
 ARENA_SIZE = 1 << 20  # pymalloc's arena on 64-bit CPython 3.10-3.13 (Objects/obmalloc.c: ARENA_BITS 20)
 RESERVE = 64 << 30  # address space only (MAP_NORESERVE): memory is taken as arenas are
 THP_SETTING = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+MALLOC_TUNABLE = "glibc.malloc.hugetlb=1"  # glibc >= 2.35: madvise(MADV_HUGEPAGE) what malloc maps
+RESTARTED = "DIRAC_HUGE_MALLOC_RESTART"  # set in the restarted process: never a second restart
 
 
 class _Allocator(ctypes.Structure):
@@ -102,3 +114,55 @@ def huge_kb() -> int:
     except OSError:
         pass
     return 0
+
+
+def _tunables() -> list[str]:
+    return [t for t in os.environ.get("GLIBC_TUNABLES", "").split(":") if t]
+
+
+def huge_malloc() -> str:
+    """Whether glibc's malloc advises huge pages in this process, for a run's
+    header: 'on (glibc.malloc.hugetlb=1)', or 'off: <why>'."""
+    if MALLOC_TUNABLE in _tunables():
+        return f"on ({MALLOC_TUNABLE})"
+    return f"off: {_restart_blocker() or 'not restarted with ' + MALLOC_TUNABLE}"
+
+
+def _restart_blocker() -> str | None:
+    """Why ``restart_with_huge_malloc`` would not restart (None: it would)."""
+    if not sys.platform.startswith("linux"):
+        return "not Linux"
+    lib, version = platform.libc_ver()
+    try:
+        new_enough = lib == "glibc" and tuple(int(x) for x in version.split(".")[:2]) >= (2, 35)
+    except ValueError:
+        new_enough = False
+    if not new_enough:
+        return f"{lib or 'libc'} {version or '?'} has no {MALLOC_TUNABLE} (glibc >= 2.35)"
+    if thp_setting() not in ("always", "madvise"):
+        return f"transparent huge pages: {thp_setting()}"
+    if MALLOC_TUNABLE in _tunables():
+        return "already on"
+    if os.environ.get(RESTARTED):
+        return f"restarted once, and {MALLOC_TUNABLE} is still not in GLIBC_TUNABLES"
+    if not sys.executable or not getattr(sys, "orig_argv", None):
+        return "no interpreter path to restart with"
+    return None
+
+
+def restart_with_huge_malloc() -> None:
+    """Start this program again, the same interpreter with the same arguments,
+    with ``MALLOC_TUNABLE`` added to GLIBC_TUNABLES (once: ``RESTARTED``).
+    For a program's entry point, before it has done anything; returns where
+    it does not apply (``huge_malloc()`` says why) or the exec fails."""
+    if _restart_blocker() is not None:
+        return
+    env = dict(os.environ)
+    env["GLIBC_TUNABLES"] = ":".join([*_tunables(), MALLOC_TUNABLE])
+    env[RESTARTED] = "1"
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)
+    except OSError:
+        return
