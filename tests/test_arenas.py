@@ -126,6 +126,16 @@ def restarted(tunables: str | None) -> tuple[int, dict]:
     return lines.count("started"), json.loads(lines[-1])
 
 
+def test_the_glibc_version_is_the_one_loaded():
+    """(The restart tests skip where glibc is too old: that must not be a misread.)"""
+    loaded = os.confstr("CS_GNU_LIBC_VERSION") if "CS_GNU_LIBC_VERSION" in os.confstr_names else ""
+    if not loaded.startswith("glibc "):
+        assert arenas.glibc_version() is None
+        return
+    major, minor = (int(x) for x in loaded.split()[1].split(".")[:2])
+    assert arenas.glibc_version() == (major, minor) and (major, minor) >= (2, 17)
+
+
 @pytest.fixture(scope="module")
 def restartable() -> None:
     env_free = arenas._restart_blocker()

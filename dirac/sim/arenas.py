@@ -29,7 +29,6 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 import os
-import platform
 import sys
 from pathlib import Path
 
@@ -128,17 +127,24 @@ def huge_malloc() -> str:
     return f"off: {_restart_blocker() or 'not restarted with ' + MALLOC_TUNABLE}"
 
 
+def glibc_version() -> tuple[int, int] | None:
+    """The C library this process runs on, if glibc (what is loaded, not what
+    the interpreter was linked against: ``platform.libc_ver`` reads the latter)."""
+    try:
+        name, _, version = os.confstr("CS_GNU_LIBC_VERSION").partition(" ")
+        major, minor = version.split(".")[:2]
+        return (int(major), int(minor)) if name == "glibc" else None
+    except (AttributeError, OSError, TypeError, ValueError):  # (no confstr, or not glibc)
+        return None
+
+
 def _restart_blocker() -> str | None:
     """Why ``restart_with_huge_malloc`` would not restart (None: it would)."""
     if not sys.platform.startswith("linux"):
         return "not Linux"
-    lib, version = platform.libc_ver()
-    try:
-        new_enough = lib == "glibc" and tuple(int(x) for x in version.split(".")[:2]) >= (2, 35)
-    except ValueError:
-        new_enough = False
-    if not new_enough:
-        return f"{lib or 'libc'} {version or '?'} has no {MALLOC_TUNABLE} (glibc >= 2.35)"
+    libc = glibc_version()
+    if libc is None or libc < (2, 35):
+        return f"{'glibc %d.%d' % libc if libc else 'not glibc'}: no {MALLOC_TUNABLE} (glibc >= 2.35)"
     if thp_setting() not in ("always", "madvise"):
         return f"transparent huge pages: {thp_setting()}"
     if MALLOC_TUNABLE in _tunables():
