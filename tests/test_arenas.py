@@ -115,11 +115,14 @@ print(json.dumps({"tunables": os.environ.get("GLIBC_TUNABLES"), "restarted": os.
 """
 
 
-def restarted(tunables: str | None) -> tuple[int, dict]:
-    """RESTART in a fresh process (GLIBC_TUNABLES as given): how often it started, and what it found."""
+def restarted(tunables: str | None, once_already: bool = False) -> tuple[int, dict]:
+    """RESTART in a fresh process (GLIBC_TUNABLES as given; ``once_already``: as if
+    restarted before): how often it started, and what it found."""
     env = {k: v for k, v in os.environ.items() if k not in ("GLIBC_TUNABLES", arenas.RESTARTED)}
     if tunables is not None:
         env["GLIBC_TUNABLES"] = tunables
+    if once_already:
+        env[arenas.RESTARTED] = "1"
     p = subprocess.run([sys.executable, "-c", RESTART], capture_output=True, text=True, timeout=120, check=True,
                        env=env)
     lines = p.stdout.strip().splitlines()
@@ -163,11 +166,6 @@ def test_without_the_restart_mallocs_heap_is_on_small_pages(restartable):
     starts, and without it nothing advises malloc's heap (THP 'madvise')."""
     if arenas.thp_setting() != "madvise":
         pytest.skip(f"transparent huge pages: {arenas.thp_setting()} (the kernel decides without advice)")
-    env = {k: v for k, v in os.environ.items() if k != "GLIBC_TUNABLES"}
-    env[arenas.RESTARTED] = "1"  # as if restarted, with the tunable lost: it must not restart again
-    p = subprocess.run([sys.executable, "-c", RESTART], capture_output=True, text=True, timeout=120, check=True,
-                       env=env)
-    lines = p.stdout.strip().splitlines()
-    out = json.loads(lines[-1])
-    assert lines.count("started") == 1 and out["heap_huge_kb"] < 8 * 1024
+    starts, out = restarted(None, once_already=True)  # with the tunable lost: it must not restart again
+    assert starts == 1 and out["heap_huge_kb"] < 8 * 1024
     assert out["status"].startswith("off: restarted once")
