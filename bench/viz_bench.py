@@ -67,7 +67,7 @@ def synthetic_log(path: Path, n: int, seed: int = 0) -> None:
         a = m.leader_assignment_t()
         a.super_term, a.super_leader_id, a.zone, a.leader_id, a.leader_term = 1, 0, z, leaders[z], 1
         a.previous_leader_id, a.handover_tick = -1, -1
-        log.write(0.0, "DIRAC_LEADER", a.encode())
+        log.write(0.0, zone_channel(z, "LEADER"), a.encode())
     jobs: dict[int, list] = {}
     next_job = 0
     for k in range(ROUNDS):

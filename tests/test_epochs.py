@@ -20,18 +20,18 @@ def test_a_better_candidate_for_hysteresis_epochs_takes_over_at_a_set_round():
     t = sl.grace_until + 1
     for k in range(CFG.hysteresis - 1):
         out = sl.on_summary(better(epoch=E + k * CFG.balance_ticks, t=t), t)
-        assert msgs(out, "DIRAC_LEADER") == []
+        assert msgs(out, "_LEADER") == []
     out = sl.on_summary(better(epoch=E, t=t), t)  # the same epoch again (a periodic summary): counted once
-    assert msgs(out, "DIRAC_LEADER") == []
+    assert msgs(out, "_LEADER") == []
     last = E + (CFG.hysteresis - 1) * CFG.balance_ticks
-    (a,) = msgs(sl.on_summary(better(epoch=last, t=t), t), "DIRAC_LEADER")
+    (a,) = msgs(sl.on_summary(better(epoch=last, t=t), t), "_LEADER")
     assert (a.zone, a.leader_id, a.previous_leader_id) == (4, 3, 7)
     assert a.handover_tick == last + CFG.handover_lead and a.tick == a.handover_tick - 1
     # the renamed leader runs the rounds before it under leases that end there
     (lease,) = msgs(sl.on_summary(better(epoch=last, tick=last + 1, t=t + 50), t + 50), "Z4_LEASE")
     assert (lease.leader_id, lease.leader_term, lease.until_tick) == (7, T1 | 99, a.handover_tick)
     # re-announcements carry the hand-over round too
-    again = [x for x in msgs(sl.on_timer(t + 500), "DIRAC_LEADER") if x.zone == 4]
+    again = [x for x in msgs(sl.on_timer(t + 500), "_LEADER") if x.zone == 4]
     assert [x.handover_tick for x in again] in ([], [a.handover_tick])
     # from its round on, only the new leader counts
     assert msgs(sl.on_summary(better(epoch=last, tick=a.handover_tick, t=t + 900), t + 900), "DIRAC_LEASE") == []
@@ -44,7 +44,7 @@ def test_an_epoch_summary_come_late_moves_the_hand_over_past_the_leader_s_round(
     for k in range(CFG.hysteresis - 1):
         sl.on_summary(better(epoch=E + k * CFG.balance_ticks, t=t), t)
     last = E + (CFG.hysteresis - 1) * CFG.balance_ticks
-    (a,) = msgs(sl.on_summary(better(epoch=last, tick=last + 6, t=t), t), "DIRAC_LEADER")
+    (a,) = msgs(sl.on_summary(better(epoch=last, tick=last + 6, t=t), t), "_LEADER")
     assert a.handover_tick == last + 6 + CFG.handover_lead
 
 
@@ -54,7 +54,7 @@ def test_a_leader_as_close_as_any_member_is_never_renamed():
     t = sl.grace_until + 1
     for k in range(3 * CFG.hysteresis):
         s = summary(4, 7, T1 | 99, t, pop=6, cand=3, cand_d=40, lead_d=40, epoch=E + k * CFG.balance_ticks)
-        assert msgs(sl.on_summary(s, t), "DIRAC_LEADER") == []
+        assert msgs(sl.on_summary(s, t), "_LEADER") == []
 
 
 def test_daisy_chain_mandate_goes_one_zone_toward_the_need():

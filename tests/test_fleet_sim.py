@@ -196,12 +196,11 @@ def test_messages_per_robot_per_tick_are_the_same_for_four_times_the_fleet() -> 
     not grow with the fleet (no channel reaches every robot or every leader
     each round). Counted from the first move: the leaders' first namings
     reach every robot once. Heard, but for ROUND_DONE (a zone hears its
-    neighbours', and a row of 2 zones has fewer per zone than a row of 8)
-    and DIRAC_LEADER: the super-leader re-announces every zone's leader to
-    every robot each fifth heartbeat, zones x robots copies, the one
-    fleet-wide fan-out left (sent to a zone's own robots only, three seeds
-    of the 10,000-seed sweep failed)."""
-    sent, heard = {}, {}
+    neighbours', and a row of 2 zones has fewer per zone than a row of 8).
+    A zone's namings reach its robots and its neighbours' (``Node.neighbourhood``):
+    the copies of them a robot hears per tick grow with its neighbours (an
+    end zone of the row has one, the others two), not with the fleet."""
+    sent, heard, namings = {}, {}, {}
     for tiles in (2, 4, 8):
         sim = FromFirstMove(tiled(tiles))
         s = check(sim.run(), 3 * tiles)
@@ -209,9 +208,13 @@ def test_messages_per_robot_per_tick_are_the_same_for_four_times_the_fleet() -> 
         robot_ticks = s["ticks"] * 5 * tiles
         sent[5 * tiles] = (sim.net.stats.messages - sent0) / robot_ticks
         heard[5 * tiles] = sum(k - heard0.get(ch, 0) for ch, k in sim.net.stats.heard.items()
-                               if not ch.endswith("_ROUND_DONE") and ch != "DIRAC_LEADER") / robot_ticks
+                               if not ch.endswith(("_ROUND_DONE", "_LEADER"))) / robot_ticks
+        namings[5 * tiles] = sum(k - heard0.get(ch, 0) for ch, k in sim.net.stats.heard.items()
+                                 if ch.endswith("_LEADER")) / robot_ticks
     assert max(sent.values()) <= 1.05 * min(sent.values()), sent
     assert max(heard.values()) <= 1.05 * min(heard.values()), heard
+    # 2, 3 (a middle zone's robots) of 4 times the zones: to every robot, it was 4x
+    assert 0 < namings[40] <= 1.5 * namings[10], namings
 
 
 def test_a_job_reaches_its_zones_leader_not_every_leader() -> None:

@@ -20,7 +20,7 @@ from dirac.protocol.config import ProtocolConfig
 from dirac.protocol.jobs import path_cost
 from dirac.protocol.node import Node
 from dirac.protocol.planner import ZonePlanner
-from dirac.protocol.wire import decode
+from dirac.protocol.wire import decode, zone_channel
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
 from dirac.sim.stale import Parked, stale_assignment
 from dirac.world.distance import Distances
@@ -48,21 +48,21 @@ def test_a_stale_assignment_changes_nothing_and_a_newer_one_is_not_stale() -> No
     n.start(0.0)
     a = assignment(2, 0, 1, 10)
     assert not stale_assignment(n, a)
-    n.handle_msg("DIRAC_LEADER", a, 1.0)
+    n.handle_msg(zone_channel(a.zone, "LEADER"), a, 1.0)
     before = state(n)
     for old in (assignment(2, 0, 2, 9), assignment(1, 0, 2, 11)):  # older term, older super
         assert stale_assignment(n, old)
-        assert n.handle_msg("DIRAC_LEADER", old, 2.0) == []
+        assert n.handle_msg(zone_channel(old.zone, "LEADER"), old, 2.0) == []
         assert state(n) == before
     # again, to the zone's leader itself: delivered (a later floor moves its
     # first round on, see ZoneLeader.raise_floor); the same floor changes nothing
     assert not stale_assignment(n, a)
-    n.handle_msg("DIRAC_LEADER", a, 2.0)
+    n.handle_msg(zone_channel(a.zone, "LEADER"), a, 2.0)
     assert state(n) == before
     assert not stale_assignment(n, assignment(2, 0, 2, 11))
     assert not stale_assignment(n, assignment(2, 1, 2, 1))  # another zone
     other = assignment(2, 1, 7, 12)  # zone 1, led by robot 7
-    n.handle_msg("DIRAC_LEADER", other, 2.0)
+    n.handle_msg(zone_channel(other.zone, "LEADER"), other, 2.0)
     assert stale_assignment(n, other)  # heard once: its repeats change nothing here
 
 
@@ -84,11 +84,11 @@ def test_stale_means_unchanged_and_stays_stale(seq: list[m.leader_assignment_t])
     for i, a in enumerate(seq):
         if stale_assignment(n, a):
             before = state(n)
-            n.handle_msg("DIRAC_LEADER", a, 1.0 + i)
+            n.handle_msg(zone_channel(a.zone, "LEADER"), a, 1.0 + i)
             assert state(n) == before
             parked.append(a)
         else:
-            n.handle_msg("DIRAC_LEADER", a, 1.0 + i)
+            n.handle_msg(zone_channel(a.zone, "LEADER"), a, 1.0 + i)
         assert all(stale_assignment(n, p) for p in parked)
 
 
@@ -117,7 +117,7 @@ class RestartAfterReannouncement(FleetSim):
         self.reinjected = 0
 
     def _publish(self, src, p) -> None:
-        msg = decode(p.channel, p.data) if p.channel == "DIRAC_LEADER" else None
+        msg = decode(p.channel, p.data) if p.channel.endswith("_LEADER") else None
         hearing = set(self.net.subscribers(p.channel))
         holders = [] if msg is None else [r for r in sorted(self.nodes)
                                           if r != src and r in hearing and stale_assignment(self.nodes[r], msg)]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import sys
 from dataclasses import dataclass
 
@@ -49,7 +50,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (12 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (16 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -72,20 +73,34 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # drawn from the network's stream, so every run after a leader's recovery
 # differs: 12 seeds (154, 193, 195, 354 and 425 no longer; 141, 166, 201,
 # 225, 266 and 385 now).
+# A zone's namings now reach the robots of the zone and of its neighbours
+# (and an outsider named to it), not every robot: a robot that missed one
+# learns it from the next re-announcement, so every run after a naming
+# draws fewer copies from the network's stream and differs: 11 seeds (5,
+# 141, 166, 198, 225 and 266 no longer; 15, 28, 30, 272 and 425 now).
+# A super-leader that lost its term cut off and is elected again names the
+# leaders of that term afresh with no floor (another may have led their zones
+# meanwhile): they start past all their zone can have run since a round
+# decided there, which skips round numbers: 16 seeds (113, 139, 181, 250 and
+# 367 now; 139 and 272 take 365 and 340 ticks, round numbers skipped included).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    5: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
-    141: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 157
-    166: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
-    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
-    198: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 167
-    201: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 161
-    207: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
-    225: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 192
-    249: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 184
-    266: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 156
-    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 167
-    478: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 197
+    15: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 164
+    28: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 176
+    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 175
+    113: 'unfinished: 2/3 jobs done in 192 ticks',  # done at 202
+    139: 'unfinished: 2/3 jobs done in 341 ticks',  # done at 365
+    181: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 152
+    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
+    201: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 154
+    207: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 176
+    249: 'unfinished: 0/3 jobs done in 150 ticks',  # done at 231
+    250: 'unfinished: 2/3 jobs done in 193 ticks',  # done at 193
+    272: 'unfinished: 1/3 jobs done in 297 ticks',  # done at 340
+    367: 'unfinished: 1/3 jobs done in 163 ticks',  # done at 194
+    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 173
+    425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
+    478: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 177
 }
 
 
@@ -173,8 +188,16 @@ def pool():
     if WORKERS == 1:
         yield None
         return
-    with multiprocessing.get_context("fork").Pool(WORKERS) as p:
+    with multiprocessing.get_context("fork").Pool(WORKERS, initializer=_default_sigterm) as p:
         yield p
+
+
+def _default_sigterm() -> None:
+    """A worker dies on the pool's SIGTERM whatever it waits on. A forked
+    worker inherits the pytest process's signal handlers, and in one loaded
+    CI run SIGTERM was caught there: at the pool's exit a worker waiting on
+    a futex did not die, and pytest hung in Pool.terminate's join."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def outcomes(seeds: list[int], pool=None) -> list[Outcome]:
@@ -215,6 +238,18 @@ def test_sweep(seeds: list[int], pool) -> None:
     for s in sorted(KNOWN)
 ])
 def test_known_failure(seed: int) -> None:
+    (o,) = outcomes([seed])
+    assert o.ok, o.report()
+
+
+# seeds past the first SEEDS that a 10,000-seed sweep (bench/sweep_bench.py)
+# found failing, kept here once fixed: 5151, round 91 of zone 0 run twice by
+# a leader that a super-leader cut off had named (superleader._renew)
+FOUND_BY_THE_LONG_SWEEP = [5151]
+
+
+@pytest.mark.parametrize("seed", FOUND_BY_THE_LONG_SWEEP)
+def test_a_seed_the_long_sweep_found(seed: int) -> None:
     (o,) = outcomes([seed])
     assert o.ok, o.report()
 

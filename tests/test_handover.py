@@ -33,9 +33,9 @@ def published(out, channel):
 def test_a_member_follows_the_renamed_leader_for_the_rounds_before_the_hand_over():
     n = node(robot=1, cell=9)  # a member of zone 0
     n.start(0.0)
-    n.handle("DIRAC_LEADER", assign(0, 5, OLD, 1), 0.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 5, OLD, 1), 0.0)
     n.agent.committed = 3  # at round 4
-    n.handle("DIRAC_LEADER", renaming(6, 5), 10.0)
+    n.handle("DIRAC_Z0_LEADER", renaming(6, 5), 10.0)
     assert n.leaders[0] == (6, NEW) and n.outgoing[0] == (5, OLD, F)
     assert published(n.handle("DIRAC_Z0_GLOBAL_TICK", tick_msg(4, 5, OLD), 20.0), "DIRAC_Z0_DB_UPDATE")
     assert n.agent.stats["stale"] == 0
@@ -46,18 +46,18 @@ def test_a_member_follows_the_renamed_leader_for_the_rounds_before_the_hand_over
 def test_a_renaming_at_a_round_already_reached_is_followed_at_once():
     n = node(robot=1, cell=9)
     n.start(0.0)
-    n.handle("DIRAC_LEADER", assign(0, 5, OLD, 1), 0.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 5, OLD, 1), 0.0)
     n.agent.committed = F  # past it
-    n.handle("DIRAC_LEADER", renaming(6, 5), 10.0)
+    n.handle("DIRAC_Z0_LEADER", renaming(6, 5), 10.0)
     assert n.leaders[0] == (6, NEW) and 0 not in n.outgoing
 
 
 def test_the_old_leader_retires_after_the_round_before_and_hands_its_snapshot_over():
     n = node(robot=1, cell=9)
     n.start(0.0)
-    n.handle("DIRAC_LEADER", assign(0, 1, OLD, 1), 0.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 1, OLD, 1), 0.0)
     ldr = n.leading[0]
-    n.handle("DIRAC_LEADER", renaming(6, 1), 10.0)
+    n.handle("DIRAC_Z0_LEADER", renaming(6, 1), 10.0)
     assert n.leading[0] is ldr and ldr.retire_at == F and not ldr.stopped  # leads on till then
     st = n.agent._state(0, F - 1, OLD)
     ldr.snapshot = snap.build(0, 1, OLD, F - 1, [st], [], [], [], [], [])
@@ -72,8 +72,8 @@ def test_the_old_leader_retires_after_the_round_before_and_hands_its_snapshot_ov
 def test_the_new_leader_takes_over_once_the_round_before_is_decided():
     n = node(robot=1, cell=9)
     n.start(0.0)
-    n.handle("DIRAC_LEADER", assign(0, 5, OLD, 1), 0.0)
-    n.handle("DIRAC_LEADER", renaming(1, 5), 10.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 5, OLD, 1), 0.0)
+    n.handle("DIRAC_Z0_LEADER", renaming(1, 5), 10.0)
     assert 0 in n.pending and 0 not in n.leading
     n.agent.latest[0] = snap.build(0, 5, OLD, F - 2, [n.agent._state(0, F - 2, OLD)], [], [], [], [], [])
     n.on_timer(20.0)

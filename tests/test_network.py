@@ -264,11 +264,11 @@ def test_send_numpy_is_send_arrays_as_arrays(link: LinkModel) -> None:
     a, b = SimNetwork(9, link), SimNetwork(9, link)
     for net in (a, b):
         for node in range(0, 40, 3):
-            net.subscribe(node, "DIRAC_LEADER")
+            net.subscribe(node, "DIRAC_Z3_LEADER")
             net.subscribe(node + 1, "DIRAC_Z0_SNAPSHOT")
     rng = np.random.default_rng(1)
     for k in range(300):
-        ch = "DIRAC_LEADER" if k % 3 else "DIRAC_Z0_SNAPSHOT"
+        ch = "DIRAC_Z3_LEADER" if k % 3 else "DIRAC_Z0_SNAPSHOT"
         src = int(rng.integers(0, 40))
         t1, d1 = a.send_arrays(float(k), src, ch, b"x" * k)
         t2, d2 = b.send_numpy(float(k), src, ch, b"x" * k)

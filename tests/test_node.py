@@ -10,6 +10,7 @@ from dirac.protocol.jobs import path_cost
 from dirac.protocol.node import Node
 from dirac.protocol.superleader import VACANT
 from dirac.protocol.voter import Vote
+from dirac.protocol.wire import zone_channel
 from dirac.protocol.planner import ZonePlanner
 from dirac.world.distance import Distances
 from dirac.world.grid import Grid
@@ -25,11 +26,11 @@ def node(robot=1, cell=9, stable=None):
                 stable=stable)
 
 
-def test_subscribes_to_its_zones_member_topics_only():
+def test_subscribes_to_its_zones_member_topics_and_to_its_neighbourhoods_namings_only():
     n = node(cell=9)  # zone 0 only
     subs = {o.channel for o in n.start(0.0) if isinstance(o, Subscribe)}
-    assert {"DIRAC_Z0_GLOBAL_TICK", "DIRAC_Z0_SNAPSHOT", "DIRAC_LEADER"} <= subs
-    assert not any(c.startswith("DIRAC_Z1_") for c in subs)
+    assert {"DIRAC_Z0_GLOBAL_TICK", "DIRAC_Z0_SNAPSHOT", "DIRAC_Z0_LEADER"} <= subs
+    assert {c for c in subs if c.startswith("DIRAC_Z1_")} == {"DIRAC_Z1_LEADER"}  # a neighbour: its namings
     assert "DIRAC_Z0_DB_UPDATE" not in subs  # members do not hear each other's states
 
 
@@ -48,18 +49,34 @@ def test_takes_the_lead_when_named_and_leaves_it_for_a_newer_term():
     n.start(0.0)
     a = m.leader_assignment_t()
     a.super_term, a.zone, a.leader_id, a.leader_term = 1, 0, 1, 10
-    out = n.handle("DIRAC_LEADER", a.encode(), 1.0)
+    out = n.handle("DIRAC_Z0_LEADER", a.encode(), 1.0)
     assert 0 in n.leading
     subs = {o.channel for o in out if isinstance(o, Subscribe)}
     assert {"DIRAC_Z0_DB_UPDATE", "DIRAC_Z0_TICK_ACK", "DIRAC_Z0_JOBS", "DIRAC_Z0_LEASE", "DIRAC_Z1_ROUND_DONE"} <= subs
     stale = m.leader_assignment_t()
     stale.super_term, stale.zone, stale.leader_id, stale.leader_term = 1, 0, 2, 9
-    n.handle("DIRAC_LEADER", stale.encode(), 2.0)
+    n.handle("DIRAC_Z0_LEADER", stale.encode(), 2.0)
     assert 0 in n.leading  # an older term changes nothing
     a.leader_id, a.leader_term = 2, 11
-    out = n.handle("DIRAC_LEADER", a.encode(), 3.0)
+    out = n.handle("DIRAC_Z0_LEADER", a.encode(), 3.0)
     assert n.leading == {} and n.leaders[0] == (2, 11)
     assert "DIRAC_Z0_DB_UPDATE" in {o.channel for o in out if isinstance(o, Unsubscribe)}
+
+
+def test_namings_are_heard_from_its_zones_and_their_neighbours_and_its_own_from_a_zone_it_leads():
+    """1x4 zones on 6x16: a robot in zone 0 hears the namings of zones 0
+    and 1, not of 2 and 3; a naming of zone 3 on zone 0's channel is taken
+    only when it names this robot (an outsider: superleader._announce)."""
+    grid, layout = Grid(np.ones((6, 16), dtype=bool)), ZoneLayout(6, 16, 1, 4, 1)
+    n = Node(1, 1, grid, layout, CFG, ZonePlanner(grid, layout), path_cost(Distances(grid)), 3)
+    subs = {o.channel for o in n.start(0.0) if isinstance(o, Subscribe)}
+    assert {c for c in subs if c.endswith("_LEADER")} == {"DIRAC_Z0_LEADER", "DIRAC_Z1_LEADER"}
+    n.handle("DIRAC_Z0_LEADER", assign(3, 2, 10, 1), 1.0)  # zone 3's naming of robot 2, on zone 0's channel
+    assert 3 not in n.leaders
+    out = n.handle("DIRAC_Z0_LEADER", assign(3, 1, 10, 1), 2.0)  # of robot 1: an outsider for zone 3
+    assert 3 in n.leading and n.leaders[3] == (1, 10)
+    subs = {o.channel for o in out if isinstance(o, Subscribe)}
+    assert {"DIRAC_Z2_LEADER", "DIRAC_Z3_LEADER"} <= subs  # its new zone's neighbourhood
 
 
 def test_the_vote_is_persisted_before_it_is_sent():
@@ -80,7 +97,7 @@ def test_the_vote_is_persisted_before_it_is_sent():
 def named(n, zone, term, now, super_term=1):
     a = m.leader_assignment_t()
     a.super_term, a.zone, a.leader_id, a.leader_term = super_term, zone, n.robot, term
-    return n.handle("DIRAC_LEADER", a.encode(), now)
+    return n.handle(zone_channel(zone, "LEADER"), a.encode(), now)
 
 
 def test_named_again_it_leads_on_from_its_own_last_snapshot():
@@ -90,7 +107,7 @@ def test_named_again_it_leads_on_from_its_own_last_snapshot():
     n.start(0.0)
     vacant = m.leader_assignment_t()
     vacant.super_term, vacant.zone, vacant.leader_id, vacant.leader_term = 1, 0, VACANT, 10
-    n.handle("DIRAC_LEADER", vacant.encode(), 0.5)  # no neighbour to wait for
+    n.handle("DIRAC_Z0_LEADER", vacant.encode(), 0.5)  # no neighbour to wait for
     named(n, 1, 10, 1.0)
     ldr = n.leading[1]
     lease = m.lease_t()
@@ -121,9 +138,48 @@ def test_a_super_leader_hearing_of_a_leader_a_later_one_named_steps_down():
     assert not any(isinstance(o, Publish) for o in out)  # no lease for it
     assert "DIRAC_ZONE_SUMMARY" in {o.channel for o in out if isinstance(o, Unsubscribe)}
     assert n.super is None and n.super_term_seen == 3
+    assert n.cut_off_term == 1  # deposed cut off: what it knew of term 1's zones may have changed
     old = m.lease_t()
     old.super_term, old.zone, old.leader_id, old.leader_term = 1, 0, 1, 10
     assert n.handle("DIRAC_LEASE", old.encode(), 3.0) == []  # its own old leases count no more
+
+
+def test_a_super_leader_that_abdicated_cut_off_tells_its_next_term_so():
+    """Cut off, it abdicates; elected again later, its super-leader knows
+    which leaders' namings (those of the term it lost) may have been
+    overtaken unheard (zone-scoped sweep seed 5151)."""
+    n = node(robot=1)
+    n.start(0.0)
+    n.voter.elected, n.voter.super_id, n.voter.term, n.voter.followed = 1, 1, 1, 1
+    n.on_timer(1.0)
+    assert n.super is not None and n.super.cut_off_term == -1 and n.cut_off_term == -1
+    t = 1.0
+    while n.super is not None and t < 10 * CFG.election_ms:  # heard by nobody
+        t += CFG.heartbeat_ms
+        n.on_timer(t)
+    assert n.super is None and n.cut_off_term == 1
+    n.voter.elected, n.voter.super_id, n.voter.term, n.voter.followed = 4, 1, 4, 4
+    n.on_timer(t + 1)
+    assert n.super is not None and n.super.term == 4 and n.super.cut_off_term == 1
+
+
+def test_a_leader_renamed_itself_keeps_the_jobs_it_heard_and_had_not_decided():
+    """Zone-scoped sweep seed 9400: a job whose zone state died with its
+    only robot came back on the controller's poll, and its leader, renamed
+    at once, dropped it; the next poll was 1.5 s away."""
+    n = node(robot=1)
+    n.start(0.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 1, (2 << 24) | 1, 2, tick=10), 1.0)
+    first = n.leading[0]
+    job = m.job_t()
+    job.job_id, job.cell = 7, 9
+    first.jobs.new_jobs[7] = job
+    n.handle("DIRAC_Z0_LEADER", assign(0, 1, (2 << 24) | 2, 2, tick=12), 2.0)
+    again = n.leading[0]
+    assert again is not first and again.term == (2 << 24) | 2
+    assert again.jobs.new_jobs == {7: job}
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, (2 << 24) | 3, 2, tick=14), 3.0)
+    assert 0 not in n.leading  # another robot leads: it hears the job from the controller
 
 
 def assign(zone, leader, term, super_term, tick=-1):
@@ -139,14 +195,14 @@ def test_a_later_super_leader_overrules_an_earlier_ones_naming_even_with_a_lower
     n = node(robot=1)
     n.start(0.0)
     t9, t10 = (4 << 24) | 9, (4 << 24) | 10
-    n.handle("DIRAC_LEADER", assign(0, 2, t9, 4), 1.0)
-    n.handle("DIRAC_LEADER", assign(0, 2, t10, 4), 2.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t9, 4), 1.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t10, 4), 2.0)
     assert n.leaders[0] == (2, t10)
-    n.handle("DIRAC_LEADER", assign(0, 2, t9, 4), 3.0)  # super-leader 4 again: older
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t9, 4), 3.0)  # super-leader 4 again: older
     assert n.leaders[0] == (2, t10)
-    n.handle("DIRAC_LEADER", assign(0, 2, t9, 5), 4.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t9, 5), 4.0)
     assert n.leaders[0] == (2, t9) and n.named_by[0] == 5
-    n.handle("DIRAC_LEADER", assign(0, 2, t10, 4), 5.0)  # the old naming, late: stale
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t10, 4), 5.0)  # the old naming, late: stale
     assert n.leaders[0] == (2, t9)
 
 
@@ -154,10 +210,10 @@ def test_a_same_term_reannounced_by_a_later_super_leader_is_endorsed_not_retaken
     n = node(robot=1)
     n.start(0.0)
     t9, t10 = (4 << 24) | 9, (4 << 24) | 10
-    n.handle("DIRAC_LEADER", assign(0, 2, t10, 4), 1.0)
-    n.handle("DIRAC_LEADER", assign(0, 2, t10, 5), 2.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t10, 4), 1.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t10, 5), 2.0)
     assert n.leaders[0] == (2, t10) and n.named_by[0] == 5 and n.super_term_seen == 5
-    n.handle("DIRAC_LEADER", assign(0, 2, t9, 5), 3.0)  # super-leader 5's older word, reordered
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t9, 5), 3.0)  # super-leader 5's older word, reordered
     assert n.leaders[0] == (2, t10)
 
 
@@ -168,7 +224,7 @@ def test_named_with_no_floor_after_a_failover_it_starts_past_what_the_zone_can_h
     n = node(robot=1, cell=9)
     n.start(0.0)
     n.agent.seen.saw(0, 46, 1000.0)
-    n.handle("DIRAC_LEADER", assign(0, 1, (3 << 24) | 1, 3), 3600.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 1, (3 << 24) | 1, 3), 3600.0)
     ldr = n.leading[0]
     assert ldr.tick == 0 and ldr.floor == 46 + 26 + 1  # its recovery tick: what it knows; the floor kept
     n.on_timer(ldr.deadline)  # recovery over, nobody answered (no hand-over): past the floor
@@ -176,7 +232,7 @@ def test_named_with_no_floor_after_a_failover_it_starts_past_what_the_zone_can_h
     first = node(robot=1, cell=9)  # in the first term, -1 is the fleet's start
     first.start(0.0)
     first.agent.seen.saw(0, 46, 1000.0)
-    first.handle("DIRAC_LEADER", assign(0, 1, (1 << 24) | 1, 1), 3600.0)
+    first.handle("DIRAC_Z0_LEADER", assign(0, 1, (1 << 24) | 1, 1), 3600.0)
     assert first.leading[0].tick == 0
 
 
@@ -188,12 +244,12 @@ def test_named_with_no_floor_and_knowing_nothing_it_waits_for_a_re_announcement(
     n = node(robot=1, cell=9)
     n.start(0.0)
     term = (3 << 24) | 1
-    n.handle("DIRAC_LEADER", assign(0, 1, term, 3), 1000.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 1, term, 3), 1000.0)
     ldr = n.leading[0]
     assert ldr.floorless and ldr.deadline == 1000.0 + FLOOR_WAIT_BEATS * CFG.heartbeat_ms
     n.on_timer(1000.0 + 2 * CFG.state_timeout_ms + 1)  # a plain recovery would be over
     assert ldr.phase == RECOVER
-    n.handle("DIRAC_LEADER", assign(0, 1, term, 3, tick=30), 1500.0)
+    n.handle("DIRAC_Z0_LEADER", assign(0, 1, term, 3, tick=30), 1500.0)
     assert not ldr.floorless and ldr.raised == 30
     n.on_timer(ldr.deadline)
     assert ldr.phase != RECOVER and ldr.tick == 30  # its first round: 31
@@ -217,23 +273,23 @@ def test_named_after_a_failover_it_starts_past_the_rounds_it_knows_the_zone_ran(
     n = node(robot=1, cell=9)
     n.start(0.0)
     n.agent.seen.saw(0, 66, 1000.0)
-    n.handle("DIRAC_LEADER", naming(0, 1, (3 << 24) | 1, 3, 60), 1200.0)
+    n.handle("DIRAC_Z0_LEADER", naming(0, 1, (3 << 24) | 1, 3, 60), 1200.0)
     assert n.leading[0].floor == 66
-    n.handle("DIRAC_LEADER", naming(1, 1, (3 << 24) | 2, 3, 70), 1300.0)
+    n.handle("DIRAC_Z1_LEADER", naming(1, 1, (3 << 24) | 2, 3, 70), 1300.0)
     nbr = n.leading[1]
     n.on_timer(nbr.deadline)
     assert nbr.phase == "wait" and nbr.tick == 70  # it finished round 70
-    n.handle("DIRAC_LEADER", naming(0, 1, (3 << 24) | 3, 3, 60), 1400.0)
+    n.handle("DIRAC_Z0_LEADER", naming(0, 1, (3 << 24) | 3, 3, 60), 1400.0)
     assert n.leading[0].floor == 71
     handed = node(robot=1, cell=9)  # a previous leader to hand over: the floor as named
     handed.start(0.0)
     handed.agent.seen.saw(0, 66, 1000.0)
-    handed.handle("DIRAC_LEADER", naming(0, 1, (3 << 24) | 1, 3, 60, previous=2), 1200.0)
+    handed.handle("DIRAC_Z0_LEADER", naming(0, 1, (3 << 24) | 1, 3, 60, previous=2), 1200.0)
     assert handed.leading[0].floor == 60
     first = node(robot=1, cell=9)  # the fleet's first term: no failover, the floor as named
     first.start(0.0)
     first.agent.seen.saw(0, 66, 1000.0)
-    first.handle("DIRAC_LEADER", naming(0, 1, (1 << 24) | 1, 1, 60), 1200.0)
+    first.handle("DIRAC_Z0_LEADER", naming(0, 1, (1 << 24) | 1, 1, 60), 1200.0)
     assert first.leading[0].floor == 60
 
 
@@ -242,14 +298,14 @@ def test_a_byte_identical_re_send_is_decoded_once_and_handled_again():
     n.start(0.0)
     t9 = (4 << 24) | 9
     data = assign(0, 2, t9, 4)
-    n.handle("DIRAC_LEADER", data, 1.0)
+    n.handle("DIRAC_Z0_LEADER", data, 1.0)
     decoded = n.wire.decoded
-    n.handle("DIRAC_LEADER", bytes(data), 2.0)  # a re-send: equal bytes, another object
-    n.handle("DIRAC_LEADER", memoryview(bytearray(data)), 2.5)  # as a buffer: the same payload
+    n.handle("DIRAC_Z0_LEADER", bytes(data), 2.0)  # a re-send: equal bytes, another object
+    n.handle("DIRAC_Z0_LEADER", memoryview(bytearray(data)), 2.5)  # as a buffer: the same payload
     assert n.wire.decoded == decoded and n.leaders[0] == (2, t9)
-    n.handle("DIRAC_LEADER", assign(0, 2, t9 + 1, 4), 3.0)  # new bytes: decoded, handled
+    n.handle("DIRAC_Z0_LEADER", assign(0, 2, t9 + 1, 4), 3.0)  # new bytes: decoded, handled
     assert n.wire.decoded == decoded + 1 and n.leaders[0] == (2, t9 + 1)
-    assert n.handle("DIRAC_LEADER", data[:-2], 4.0) == [] and n.wire.decoded == decoded + 1  # bad: dropped
+    assert n.handle("DIRAC_Z0_LEADER", data[:-2], 4.0) == [] and n.wire.decoded == decoded + 1  # bad: dropped
 
 
 def test_the_super_leader_hears_the_jobs_of_the_zones_without_a_leader_only():

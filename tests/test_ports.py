@@ -5,7 +5,7 @@ from dirac.transport.ports import offsets, port_offset, zone_offset
 
 
 def test_each_channel_on_its_audiences_port():
-    assert [port_offset(c) for c in ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")] == [0, 0, 0]
+    assert [port_offset(c) for c in ("DIRAC_Z7_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")] == [0, 0, 0]
     assert [port_offset(c) for c in ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_SUPER_VOTE")] == [1, 1, 1]
     assert [port_offset(c) for c in ("DIRAC_JOB_ACK", "DIRAC_JOB_DONE", "DIRAC_ASSIGNMENTS")] == [2, 2, 2]
     assert port_offset("DIRAC_HAL_CMD") == 3
@@ -19,8 +19,10 @@ def test_each_channel_on_its_audiences_port():
 def test_a_plain_member_hears_no_port_of_what_goes_to_a_leader_the_super_or_the_controller():
     member = {port_offset(c) for c in GLOBAL_SUBS} | {port_offset(zone_channel(2, t)) for t in MEMBER_TOPICS}
     assert member == {0, zone_offset(2, 0)}
-    to_leader = {port_offset(zone_channel(2, t)) for t in ZONE_TOPICS if t not in MEMBER_TOPICS + ("ROUND_DONE",)}
+    to_leader = {port_offset(zone_channel(2, t)) for t in ZONE_TOPICS
+                 if t not in MEMBER_TOPICS + ("ROUND_DONE", "LEADER")}
     assert to_leader == {zone_offset(2, 1)}
+    assert port_offset(zone_channel(2, "LEADER")) == 0  # its robots' and its neighbours': on every robot's port
     assert not member & ({port_offset(c) for c in SUPER_SUBS} | {port_offset("DIRAC_JOB_ACK")})
     assert {port_offset(c) for c in GLOBAL_TOPICS} == {0, 1, 2}
 

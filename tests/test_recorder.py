@@ -30,7 +30,7 @@ def test_one_url_without_zone_ports_else_every_port_of_the_plan():
 
 def test_parts_merge_in_receive_time_order_ties_by_part_then_own_order(tmp_path):
     a, b, out = tmp_path / "a.lcm", tmp_path / "b.lcm", tmp_path / "run.log"
-    write(a, [(10, "DIRAC_LEADER", b"1"), (30, "DIRAC_LEADER", b"3"), (30, "DIRAC_LEADER", b"4")])
+    write(a, [(10, "DIRAC_Z3_LEADER", b"1"), (30, "DIRAC_Z3_LEADER", b"3"), (30, "DIRAC_Z3_LEADER", b"4")])
     write(b, [(5, "DIRAC_Z0_TICK_ACK", b"0"), (30, "DIRAC_Z0_TICK_ACK", b"5"), (40, "DIRAC_Z0_TICK_ACK", b"6")])
     assert merge_logs([a, b], out) == (6, [])
     assert [d for _, _, d in read(out)] == [b"0", b"1", b"3", b"4", b"5", b"6"]

@@ -22,3 +22,26 @@ def test_the_latest_round_heard_is_kept_not_the_latest_message():
     assert s.seen[2] == (46, 1000.0)
     s.saw(2, 50, 1500.0)
     assert s.seen[2] == (50, 1500.0)
+
+
+def test_a_round_only_opened_cannot_bring_the_bound_below_one_decided():
+    """A cut-off leader's tick, opened without a lease while another led the
+    zone on, is no sign of where the zone is: the bound stays the one of
+    the latest round decided (zone-scoped sweep seed 5151)."""
+    s = RoundsSeen(100.0)
+    s.saw(0, 83, 18_400.0, decided=True)
+    s.saw(0, 84, 23_200.0)  # the cut-off leader's own tick, 4.8 s on
+    assert s.latest(0) == 84
+    assert s.bound(0, 23_400.0) == 83 + 50 + 1
+    s.saw(0, 90, 23_300.0, decided=True)  # decided later: the zone was there then
+    assert s.bound(0, 23_400.0) == 90 + 1 + 1
+
+
+def test_an_opened_round_counts_where_none_was_decided_later():
+    s = RoundsSeen(100.0)
+    s.saw(1, 10, 1000.0, decided=True)
+    s.saw(1, 12, 1050.0)  # opened: the tick of a round whose snapshot was lost
+    assert s.decided[1] == (10, 1000.0) and s.seen[1] == (12, 1050.0)
+    assert s.bound(1, 1050.0) == 13
+    s.saw(1, 11, 1100.0, decided=True)
+    assert s.decided[1] == (11, 1100.0) and s.seen[1] == (12, 1050.0)

@@ -65,14 +65,14 @@ def test_names_the_reporter_closest_to_the_centroid_after_its_grace():
     sl = SuperLeader(0, 1, 5, LAYOUT, CFG, 0.0)  # 3 reporters of 5: a majority
     for robot, d in ((3, 50), (5, 8), (4, 8)):
         sl.on_report(report(robot, 4, d, 0.0), 0.0)
-    assert msgs(sl.on_timer(0.0), "DIRAC_LEADER") == []  # in its grace: old leases may run
+    assert msgs(sl.on_timer(0.0), "_LEADER") == []  # in its grace: old leases may run
     t = sl.grace_until
     for robot, d in ((3, 50), (5, 8), (4, 8)):
         sl.on_report(report(robot, 4, d, t), t)
-    assert msgs(sl.on_timer(t), "DIRAC_LEADER") == []  # the first naming waits for every robot's report
+    assert msgs(sl.on_timer(t), "_LEADER") == []  # the first naming waits for every robot's report
     for robot in (1, 2):  # (robots 1 and 2 stand in zone 0)
         sl.on_report(report(robot, 0, 99, t), t)
-    named = {a.zone: a for a in msgs(sl.on_timer(t + CFG.heartbeat_ms), "DIRAC_LEADER")}
+    named = {a.zone: a for a in msgs(sl.on_timer(t + CFG.heartbeat_ms), "_LEADER")}
     assert named[4].leader_id == 4  # tie on distance: the lower id
     assert named[4].leader_term >> 24 == 1  # term: the super-leader's, then a sequence
     assert sorted(named) == list(range(9)) and named[0].leader_id == 1
@@ -85,8 +85,8 @@ def test_the_first_naming_waits_for_every_robot_no_longer_than_its_bound():
     t = sl.grace_until
     for robot, d in ((3, 50), (5, 8), (4, 8)):  # robots 1 and 2 never report (down)
         sl.on_report(report(robot, 4, d, t + STARTUP_WAIT_MS - 100), t + STARTUP_WAIT_MS - 100)
-    assert msgs(sl.on_timer(t + STARTUP_WAIT_MS - 1), "DIRAC_LEADER") == []
-    named = {a.zone: a for a in msgs(sl.on_timer(t + STARTUP_WAIT_MS + CFG.heartbeat_ms), "DIRAC_LEADER")}
+    assert msgs(sl.on_timer(t + STARTUP_WAIT_MS - 1), "_LEADER") == []
+    named = {a.zone: a for a in msgs(sl.on_timer(t + STARTUP_WAIT_MS + CFG.heartbeat_ms), "_LEADER")}
     assert named[4].leader_id == 4
 
 
@@ -119,7 +119,7 @@ def test_a_leader_far_behind_its_neighbours_is_named_afresh_not_leased():
         sl.leaders[zone] = (zone + 10, T1 | 50)
         out = sl.on_summary(s, t)
     assert msgs(out, "LEASE") == []
-    (a,) = msgs(out, "DIRAC_LEADER")
+    (a,) = msgs(out, "_LEADER")
     assert (a.zone, a.leader_id) == (4, 14) and a.leader_term not in (T1 | 50, 0) and a.leader_term >> 24 == 1 and a.tick >= 40
 
 
@@ -136,7 +136,7 @@ def test_a_leader_named_afresh_starts_on_its_neighbours_clock_not_a_lease_past_i
         s.tick = tick
         sl.leaders[zone] = (zone + 10, 50)
         out = sl.on_summary(s, t)
-    (a,) = msgs(out, "DIRAC_LEADER")
+    (a,) = msgs(out, "_LEADER")
     assert a.zone == 4 and a.tick == 40
 
 
@@ -152,11 +152,43 @@ def test_a_leader_an_earlier_super_leader_named_is_named_afresh_not_leased():
     s.tick = 33
     out = sl.on_summary(s, t)
     assert msgs(out, "LEASE") == []
-    (a,) = msgs(out, "DIRAC_LEADER")
+    (a,) = msgs(out, "_LEADER")
     assert (a.zone, a.leader_id) == (4, 2) and a.leader_term >> 24 == 11 and a.tick == 34
     s.term = a.leader_term  # its summaries in the new term are leased
     (lease,) = msgs(sl.on_summary(s, t), "LEASE")
     assert lease.leader_term == a.leader_term
+
+
+@pytest.mark.parametrize("named_in, floorless", [(1, True), (3, True), (4, False)])
+def test_a_leader_named_in_a_term_lost_cut_off_is_named_with_no_floor(named_in, floorless):
+    """This robot led super term 3 and lost it cut off: a super-leader
+    elected meanwhile may have named another for the zone, at a floor
+    nobody here knows (zone-scoped sweep seed 5151: round 91 of zone 0 run
+    twice). A leader named in such a term is named afresh with no floor (the
+    leader starts past all the zone can have run since it last heard of a
+    round decided there); one named after it, with one."""
+    sl = SuperLeader(0, 5, 10, LAYOUT, CFG, 0.0, cut_off_term=3)
+    t = sl.grace_until + 1
+    sl.elected_at = -1e9
+    s = summary(4, 2, (named_in << 24) | 7, t, pop=6)
+    s.tick = 33
+    out = sl.on_summary(s, t)
+    assert msgs(out, "LEASE") == []
+    (a,) = msgs(out, "_LEADER")
+    assert (a.zone, a.leader_id) == (4, 2) and a.leader_term >> 24 == 5
+    assert a.tick == (-1 if floorless else 34)
+    assert sl.floors[4] == a.tick
+
+
+def test_a_super_leader_never_cut_off_names_a_leader_of_an_earlier_term_past_its_rounds():
+    sl = SuperLeader(0, 5, 10, LAYOUT, CFG, 0.0)
+    assert sl.cut_off_term == -1
+    t = sl.grace_until + 1
+    sl.elected_at = -1e9
+    s = summary(4, 2, T1 | 7, t, pop=6)
+    s.tick = 33
+    (a,) = msgs(sl.on_summary(s, t), "_LEADER")
+    assert a.tick == 34
 
 
 def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():
@@ -171,9 +203,9 @@ def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():
     sl.leaders[1], sl.leaders[4] = (11, T2 | 50), (14, T2 | 60)
     s = summary(4, 14, T2 | 60, t, pop=6)
     s.tick = 40
-    assert msgs(sl.on_summary(s, t), "LEASE") and not msgs(sl.on_summary(s, t), "DIRAC_LEADER")
+    assert msgs(sl.on_summary(s, t), "LEASE") and not msgs(sl.on_summary(s, t), "_LEADER")
     sl.last_tick[1] = 49
-    (a,) = msgs(sl.on_summary(s, t), "DIRAC_LEADER")
+    (a,) = msgs(sl.on_summary(s, t), "_LEADER")
     assert a.zone == 4 and a.leader_term != T2 | 60 and a.leader_term >> 24 == 2
 
 
@@ -220,7 +252,7 @@ def test_silent_leader_of_an_empty_zone_leaves_it_vacant():
     sl.on_summary(summary(8, 5, 77, t, pop=2), t)
     t2 = t + CFG.leader_timeout_ms + CFG.lease_ms + 1
     sl.elected_at = t2  # still confident
-    named = {a.zone: a for a in msgs(sl.on_timer(t2), "DIRAC_LEADER") if a.leader_term != 77}
+    named = {a.zone: a for a in msgs(sl.on_timer(t2), "_LEADER") if a.leader_term != 77}
     assert named[8].leader_id == VACANT
 
 
@@ -270,7 +302,7 @@ def test_the_successor_of_a_silent_leader_starts_a_lease_past_its_last_round():
     later = t + CFG.leader_timeout_ms + CFG.lease_ms + 1  # silent, its lease run out
     for r in (1, 2, 3, 4, 5, 6):
         sl.on_report(report(r, 4, 9, later), later)
-    (a,) = [x for x in msgs(sl._elect(later), "DIRAC_LEADER") if x.zone == 4]
+    (a,) = [x for x in msgs(sl._elect(later), "_LEADER") if x.zone == 4]
     assert a.leader_id != 7 and a.tick == 45 + LEASE_ROUNDS
 
 
@@ -284,7 +316,8 @@ def test_a_leader_named_after_a_vacancy_starts_past_the_vacancys_floor():
     sl.leaders[4] = (7, 99)
     sl.last_tick[4] = 63
     sl.past[4] = LEASE_ROUNDS  # (as _elect sets it for a silent leader)
-    vacancy = decode(*(lambda o: (o.channel, o.data))(sl._name(4, VACANT, 1000.0)))
+    (o,) = sl._name(4, VACANT, 1000.0)
+    vacancy = decode(o.channel, o.data)
     assert vacancy.leader_id == VACANT and vacancy.tick == 63 + LEASE_ROUNDS
     sl.past[4] = 1  # (a vacant zone's successor: no leader of its own to have run rounds)
     assert sl._assignment(4, 3, 100).tick == 63 + LEASE_ROUNDS
@@ -310,3 +343,35 @@ def test_a_floorless_recovering_leader_teaches_no_round_of_its_zone():
     nb.tick = 80
     sl.on_summary(nb, t)
     assert sl._assignment(4, 7, term).tick == 80 + LEASE_ROUNDS
+
+
+def test_a_naming_goes_on_its_zones_channel_and_on_those_of_the_zones_its_leader_leads():
+    """A zone's robots and its neighbours' hear its channel (Node.neighbourhood);
+    an outsider leading another zone hears that zone's channel, not this
+    one's, until it leads it (sweep seed 7799 stalled): the naming goes there too."""
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    sl.leaders.update({0: (7, T1 | 1), 2: (7, T1 | 2), 5: (3, T1 | 3)})
+    out = sl._name(8, 7, 1000.0)  # robot 7, leader of zones 0 and 2, as an outsider for zone 8
+    assert [o.channel for o in out] == ["DIRAC_Z8_LEADER", "DIRAC_Z0_LEADER", "DIRAC_Z2_LEADER"]
+    assert len({o.data for o in out}) == 1 and decode(out[0].channel, out[0].data).zone == 8
+    assert [o.channel for o in sl._name(5, 4, 1100.0)] == ["DIRAC_Z5_LEADER"]  # a robot leading nothing else
+    assert [o.channel for o in sl._name(1, VACANT, 1200.0)] == ["DIRAC_Z1_LEADER"]
+    sl.leaders[3] = (VACANT, T1 | 9)
+    assert [o.channel for o in sl._name(4, VACANT, 1300.0)] == ["DIRAC_Z4_LEADER"]  # not to other vacant zones
+
+
+def test_re_announcements_reach_each_zones_neighbourhood_not_every_robot():
+    sl = SuperLeader(0, 1, 10, LAYOUT, CFG, 0.0)
+    sl.leaders.update({0: (7, T1 | 1), 4: (7, T1 | 2), 8: (2, T1 | 3)})
+    sl.heard.report(0, 0.0)
+    for r in range(1, 10):
+        sl.heard.report(r, 0.0)  # a majority heard: it beats
+    t, channels = 0.0, []
+    while not channels and t < 20 * CFG.heartbeat_ms:
+        t += CFG.heartbeat_ms
+        for r in range(10):
+            sl.heard.report(r, t)
+        channels = [o.channel for o in sl.on_timer(t) if o.channel.endswith("_LEADER")]
+    # every zone on its own channel; zone 0's and 4's leader (robot 7) also hears each on the other's
+    assert channels == ["DIRAC_Z0_LEADER", "DIRAC_Z4_LEADER", "DIRAC_Z4_LEADER", "DIRAC_Z0_LEADER",
+                        "DIRAC_Z8_LEADER"]

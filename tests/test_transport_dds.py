@@ -85,7 +85,7 @@ def test_idl_struct_matches_lcm_field_for_field(name):
 
 def test_topic_names_and_bijection():
     assert dds_types.route("DIRAC_Z4_DB_UPDATE").topic == "rt/dirac/zone_4/db_update"
-    assert dds_types.route("DIRAC_LEADER").topic == "rt/dirac/leader"
+    assert dds_types.route("DIRAC_Z4_LEADER").topic == "rt/dirac/zone_4/leader"
     assert dds_types.route("DIRAC_Z4_JOBS").topic == "rt/dirac/zone_4/jobs"
     assert dds_types.route("DIRAC_SUPER_VOTE_REQUEST").topic == "rt/dirac/super_vote_request"
     assert dds_types.route("DIRAC_HAL_FB_12").topic == "rt/dirac/raw/DIRAC_HAL_FB_12"
@@ -103,7 +103,7 @@ def test_topic_names_and_bijection():
 
 
 @pytest.mark.parametrize("topic", ["rt/dirac/zone_4/DB_UPDATE", "rt/dirac/zone_04/db_update", "rt/dirac/zone_x/db_update",
-                                   "rt/dirac/zone_4/job", "rt/dirac/LEADER", "rt/dirac/raw/DIRAC_LEADER",
+                                   "rt/dirac/zone_4/job", "rt/dirac/ELECTION", "rt/dirac/raw/DIRAC_ELECTION",
                                    "rt/dirac/raw/a b", "rt/dirac/raw/", "rt/other/jobs", "dirac/jobs"])
 def test_foreign_topics_have_no_channel(topic):
     with pytest.raises(dds_types.MappingError):

@@ -156,11 +156,11 @@ ZONED = textwrap.dedent("""
     t = m.tick_t(); data = t.encode()
     a, b, pub = open_transport(url), open_transport(url), open_transport(url)
     plain = open_transport(url.replace("&zone_ports=1", ""))
-    a.subscribe("DIRAC_Z3_TICK_ACK"); a.subscribe("DIRAC_LEADER")
+    a.subscribe("DIRAC_Z3_TICK_ACK"); a.subscribe("DIRAC_Z3_LEADER")
     b.subscribe("DIRAC_Z4_SNAPSHOT")
     plain.subscribe("DIRAC_Z3_TICK_ACK")
     time.sleep(0.2)
-    for ch in ("DIRAC_Z3_TICK_ACK", "DIRAC_Z4_SNAPSHOT", "DIRAC_LEADER", "DIRAC_Z4_DB_UPDATE"):
+    for ch in ("DIRAC_Z3_TICK_ACK", "DIRAC_Z4_SNAPSHOT", "DIRAC_Z3_LEADER", "DIRAC_Z4_DB_UPDATE"):
         pub.publish(ch, data)
     got = {}
     for name, bus in (("a", a), ("b", b), ("plain", plain)):
@@ -195,7 +195,7 @@ def test_zone_ports_put_channels_on_their_audiences_ports():
         subprocess.run(["ip", "netns", "delete", ns], timeout=10)
     assert run.returncode == 0, run.stderr
     a, b, plain, a_ports, b_ports, pub_ports, before, after = run.stdout.strip().split("|")
-    assert a == "['DIRAC_LEADER', 'DIRAC_Z3_TICK_ACK']" and b == "['DIRAC_Z4_SNAPSHOT']" and plain == "[]"
+    assert a == "['DIRAC_Z3_LEADER', 'DIRAC_Z3_TICK_ACK']" and b == "['DIRAC_Z4_SNAPSHOT']" and plain == "[]"
     z3_leader, z4_members = 132 + 3 * 3 + 1, 132 + 3 * 4  # transport/ports.py
     assert a_ports == f"[0, {z3_leader}]" and b_ports == "[]" and pub_ports == "[]"
     assert before == str([7667, 7667 + z3_leader, 7667 + z4_members])  # (plain's socket is on 7667 too)

@@ -16,7 +16,7 @@ def tick(members=(1, 2, 3)) -> bytes:
 def test_zone_channels_follow_the_papers_topics():
     assert wire.zone_channel(4, "DB_UPDATE") == "DIRAC_Z4_DB_UPDATE"
     assert wire.parse_channel("DIRAC_Z12_GLOBAL_TICK") == (12, "GLOBAL_TICK")
-    assert wire.parse_channel("DIRAC_LEADER") == (None, "DIRAC_LEADER")
+    assert wire.parse_channel("DIRAC_ELECTION") == (None, "DIRAC_ELECTION")
     assert wire.parse_channel("DIRAC_Z4_JOBS") == (4, "JOBS")
     assert wire.type_of("DIRAC_Z0_SNAPSHOT") is m.zone_snapshot_t
     with pytest.raises(ValueError):

@@ -243,7 +243,7 @@ class Agent(Work):
         if not self._from_leader(z, snap.leader_id, snap.term, snap.tick) or not intact(snap):
             return []
         self.heard[z] = now
-        self.seen.saw(z, snap.tick, now)
+        self.seen.saw(z, snap.tick, now, decided=True)
         if newer(snap, self.latest.get(z)):
             self.latest[z] = snap
         if snap.tick < self.k:  # a retransmission: our ack may have been lost

@@ -65,7 +65,7 @@ class Epochs:
             self.stats["unconfident_epochs"] += 1
             return []
         at = max(s.epoch, s.tick) + self.cfg.handover_lead  # (s.tick > s.epoch: it came late)
-        return [self._name(z, s.candidate_id, now, handover=at)]
+        return self._name(z, s.candidate_id, now, handover=at)
 
     def _balance(self: SuperLeader, summaries: list[m.zone_summary_t], epoch: int) -> list[Output]:
         spare = {s.zone: s.idle - s.open_jobs for s in summaries if s.idle > s.open_jobs}

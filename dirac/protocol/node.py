@@ -37,7 +37,7 @@ from .wire import WireStats, decode_counted, parse_channel, zone_channel
 DECODED_KEPT = 32  # payloads remembered for byte-identical re-sends (Node.handle)
 TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs",
           "unconfident_epochs")
-GLOBAL_SUBS = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
+GLOBAL_SUBS = ("DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
 SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION")  # and the JOBS of every zone without a leader
 MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")
 
@@ -76,6 +76,9 @@ class Node(Handover):
         self.stable = self.voter.stable()  # as last written to stable storage
         self.super: SuperLeader | None = None
         self.super_term_seen = self.voter.followed  # older assignments are stale after a restart too
+        # the super term we last led in, if we lost it cut off (abdicated or
+        # deposed): what we knew of the zones then may have changed unheard
+        self.cut_off_term = -1
         self.wire = WireStats()
         self._decoded: OrderedDict[tuple[str, bytes], object] = OrderedDict()  # (channel, payload) -> message
         self.subs: set[str] = set()
@@ -93,12 +96,25 @@ class Node(Handover):
         for z, ldr in self.leading.items():
             want.update(ldr.channels())
             want.add(zone_channel(z, "GLOBAL_TICK"))  # our own tick, standing outside: Agent._from_elsewhere
+        want.update(zone_channel(z, "LEADER") for z in self.neighbourhood())
         if self.voter.candidate_term is not None or self.super is not None:
             want.add("DIRAC_SUPER_VOTE")
         if self.super is not None:
             want.update(SUPER_SUBS)
             want.update(zone_channel(z, "JOBS") for z in self.super.vacant_zones)
         return want
+
+    def neighbourhood(self) -> set[int]:
+        """The zones whose leader this robot must know: those it is in, leads
+        or hands over, and their neighbours (a robot crosses into a zone only
+        from a neighbour's band, so it hears the zone's namings beforehand;
+        DESIGN §1, item 8: its work grows with its zones, not with the fleet)."""
+        near = set(self.agent.memberships())
+        near.update(self.leading)
+        near.update(self.handover)
+        for z in list(near):
+            near.update(self.layout.neighbours(z))
+        return near
 
     def _roles_key(self) -> tuple:
         return (self.agent.memberships(), tuple(self.leading), self.super is not None,
@@ -132,6 +148,9 @@ class Node(Handover):
 
     def handle_msg(self, channel: str, msg, now: float) -> list[Output]:
         zone, topic = parse_channel(channel)
+        if topic == "LEADER":  # its zone's naming, or ours on a zone we lead (superleader._announce)
+            mine = msg.zone == zone or msg.leader_id == self.robot
+            return self._after(self._on_leader(msg, now) if mine else [], now)
         if zone is None:
             out = self._global(topic, msg, now)
         else:
@@ -170,8 +189,6 @@ class Node(Handover):
         return out
 
     def _global(self, topic: str, msg, now: float) -> list[Output]:
-        if topic == "DIRAC_LEADER":
-            return self._on_leader(msg, now)
         if topic == "DIRAC_SUPER_HEARTBEAT":
             if msg.term >= self.super_term_seen:
                 self.super_term_seen = msg.term
@@ -193,6 +210,7 @@ class Node(Handover):
                     # heal's summaries (sweep seed 1458: its leases let its own
                     # old zone leader run rounds 23-26 again)
                     self.super_term_seen = max(self.super_term_seen, msg.term >> TERM_SHIFT)
+                    self.cut_off_term = self.super.term
                     self._drop_super()
                     return []
                 return self.super.on_summary(msg, now)
@@ -252,6 +270,13 @@ class Node(Handover):
         self.leaders[a.zone] = (a.leader_id, a.leader_term)
         if a.leader_id == self.robot:
             self._lead(a, now)
+            if old is not None:
+                # renamed itself: the jobs it heard and had yet to decide stay
+                # heard (zone-scoped sweep seed 9400: job 0, whose zone state
+                # died with its only robot, held by no robot until the
+                # controller's next poll, 1.5 s on, when the run ended)
+                for j, job in old.jobs.new_jobs.items():
+                    self.leading[a.zone].jobs.new_jobs.setdefault(j, job)
         return []
 
     def _lead(self, a: m.leader_assignment_t, now: float, takeover: bool = False) -> None:
@@ -305,7 +330,8 @@ class Node(Handover):
         v = self.voter
         if v.elected is not None and (self.super is None or self.super.term != v.elected):
             self._drop_super()
-            self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance)
+            self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance,
+                                     cut_off_term=self.cut_off_term)
 
     def on_move_done(self, tick: int, cell: Cell, ok: bool, now: float) -> list[Output]:
         return self._after(self.agent.on_move_done(tick, cell, ok, now), now)
@@ -339,6 +365,7 @@ class Node(Handover):
             else:
                 out += self.super.on_timer(now)
                 if self.super.abdicated:
+                    self.cut_off_term = self.super.term
                     self.voter.abdicate(now)
                     self._drop_super()
         return self._after(out, now)

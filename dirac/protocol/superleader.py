@@ -48,8 +48,11 @@ class SuperLeader(Epochs):
     """The super-leader's decisions for one term."""
 
     def __init__(self, me: int, term: int, roster: int, layout: ZoneLayout, config: ProtocolConfig,
-                 now: float, balance: bool = True) -> None:
+                 now: float, balance: bool = True, cut_off_term: int = -1) -> None:
+        """``cut_off_term``: the super term this robot last led in, if it lost
+        it cut off from the fleet (-1: none)."""
         self.me, self.term, self.roster = me, term, roster
+        self.cut_off_term = cut_off_term
         self.layout, self.cfg, self.balance = layout, config, balance
         self.elected_at = now
         self.grace_until = now + config.lease_ms + config.confidence_ms
@@ -142,7 +145,13 @@ class SuperLeader(Epochs):
             # 7320: round 34 of zone 4). No lease: named afresh in our term,
             # past the rounds its zone and neighbours were heard at
             self.past[s.zone] = 1
-            return [self._name(s.zone, s.leader_id, now)]
+            # named in a term we led and lost cut off: a super-leader elected
+            # meanwhile may have named another, at a floor neither we nor the
+            # zone's neighbours know (zone-scoped sweep seed 5151: round 91 of
+            # zone 0 run again). No floor: the leader starts past all the zone
+            # can have run since it last heard of a round decided there
+            stale = s.term >> TERM_SHIFT <= self.cut_off_term
+            return self._name(s.zone, s.leader_id, now, floorless=stale)
         # a neighbour no further than the round after its floor is ahead by
         # its naming, not by rounds this zone ran (it waits for this zone)
         ahead = [t for n in self.layout.neighbours(s.zone)
@@ -153,7 +162,7 @@ class SuperLeader(Epochs):
             # again. No lease: it is named afresh, a new term on the clock
             # (it knows its own rounds: one more for the other leader's)
             self.past[s.zone] = 1
-            return [self._name(s.zone, s.leader_id, now)]
+            return self._name(s.zone, s.leader_id, now)
         self.leased[s.zone] = now
         return [self._lease(s, -1)]
 
@@ -205,9 +214,10 @@ class SuperLeader(Epochs):
         h.robot_id, h.role, h.zone, h.term, h.waiting_on_zone = self.me, m.heartbeat_t.SUPER_LEADER, -1, self.term, -1
         out: list[Output] = [publish("DIRAC_SUPER_HEARTBEAT", h)]
         self.beats += 1
-        if self.beats % 5 == 0:  # assignments again, for those that missed them (to every robot:
-            # zones x robots copies; to the zone's own robots only, sweep seeds 7799, 4237, 4379 failed)
-            out += [publish("DIRAC_LEADER", self._assignment(z, l, t)) for z, (l, t) in sorted(self.leaders.items())]
+        if self.beats % 5 == 0:  # assignments again, for those that missed them
+            led = self._led_by()
+            for z, (leader, term) in sorted(self.leaders.items()):
+                out += self._announce(self._assignment(z, leader, term), led)
         if now >= self.grace_until:
             out += self._elect(now)
         return out
@@ -269,13 +279,13 @@ class SuperLeader(Epochs):
                 # nobody there: neighbours stop waiting on it (also on a zone this
                 # super-leader never heard of: its leader may have died before)
                 if cur is None or (silent and cur[0] != VACANT and now >= self.grace_until + self.cfg.leader_timeout_ms):
-                    out.append(self._name(z, VACANT, now))
+                    out += self._name(z, VACANT, now)
                 continue
             # a silent leader may have run rounds we did not hear of while its
             # lease ran (summaries get lost): as many as fit in a lease (sweep
             # seed 7422: its successor ran round 46 of zone 8 again)
             self.past[z] = self._lease_rounds() if silent and cur is not None and cur[0] != VACANT else 1
-            out.append(self._name(z, min(cands)[1], now))
+            out += self._name(z, min(cands)[1], now)
         return out
 
     def _lease_rounds(self) -> int:
@@ -300,8 +310,10 @@ class SuperLeader(Epochs):
                         q.append(n)
         return None
 
-    def _name(self, zone: int, leader: int, now: float, handover: int = -1) -> Output:
-        """``handover``: a live leader renamed, at that round (epochs.py)."""
+    def _name(self, zone: int, leader: int, now: float, handover: int = -1,
+              floorless: bool = False) -> list[Output]:
+        """``handover``: a live leader renamed, at that round (epochs.py).
+        ``floorless``: named with no floor (tick -1, ``Node._floor``)."""
         term = self._next_id()
         self.outgoing.pop(zone, None)
         if handover >= 0:
@@ -319,8 +331,26 @@ class SuperLeader(Epochs):
         self.better[zone] = 0
         self.stats["leader_changes"] += 1
         a = self._assignment(zone, leader, term)
+        if floorless:
+            a.tick = -1
         self.floors[zone] = a.tick
-        return publish("DIRAC_LEADER", a)
+        return self._announce(a, self._led_by())
+
+    def _led_by(self) -> dict[int, list[int]]:
+        """Robot -> the zones it leads, ascending (as far as this super-leader knows)."""
+        led: dict[int, list[int]] = {}
+        for z, (leader, _) in sorted(self.leaders.items()):
+            led.setdefault(leader, []).append(z)
+        return led
+
+    def _announce(self, a: m.leader_assignment_t, led: dict[int, list[int]]) -> list[Output]:
+        """An assignment on its zone's channel, which the zone's robots and its
+        neighbours' hear (Node.neighbourhood), and on the channels of the
+        other zones its leader leads: an outsider (``_nearest_leader``) hears
+        none of the zone it is named to until it leads it (sweep seed 7799
+        stalled). Not to every robot: its work would grow with the zones."""
+        zones = [a.zone] + [z for z in led.get(a.leader_id, ()) if z != a.zone and a.leader_id != VACANT]
+        return [publish(zone_channel(z, "LEADER"), a) for z in zones]
 
     def _adjacent(self, a: int, b: int) -> bool:
         """Zones that share a side (a daisy chain steps side to side)."""

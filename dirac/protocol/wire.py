@@ -39,6 +39,9 @@ ZONE_TOPICS: dict[str, type] = {
     "MANDATE": m.migration_mandate_t,
     "JOBS": m.job_t,  # controller -> the leader of the zone holding the job's cell (and the super-leader)
     "LEASE": m.lease_t,  # super-leader -> the zone's leader
+    # super-leader -> the robots of the zone and of its neighbours (a naming,
+    # and re-announced): who may be a member by the time it matters, not the fleet
+    "LEADER": m.leader_assignment_t,
 }
 
 # Fleet-wide topics.
@@ -48,7 +51,6 @@ GLOBAL_TOPICS: dict[str, type] = {
     "DIRAC_ASSIGNMENTS": m.job_assignment_t,  # leaders -> controller (who took a job)
     "DIRAC_SUPER_HEARTBEAT": m.heartbeat_t,  # super-leader -> all (and per-zone lease acks)
     "DIRAC_ZONE_SUMMARY": m.zone_summary_t,  # leaders -> super-leader
-    "DIRAC_LEADER": m.leader_assignment_t,  # super-leader -> all (a naming, and re-announced)
     "DIRAC_ELECTION": m.election_report_t,  # robots -> super-leader
     "DIRAC_SUPER_VOTE_REQUEST": m.super_vote_request_t,
     "DIRAC_SUPER_VOTE": m.super_vote_t,
@@ -77,7 +79,7 @@ def zone_channels(zone: int) -> list[str]:
 
 
 def parse_channel(channel: str) -> tuple[int | None, str]:
-    """'DIRAC_Z4_DB_UPDATE' -> (4, 'DB_UPDATE'); 'DIRAC_LEADER' -> (None, 'DIRAC_LEADER').
+    """'DIRAC_Z4_DB_UPDATE' -> (4, 'DB_UPDATE'); 'DIRAC_ELECTION' -> (None, 'DIRAC_ELECTION').
     Raises KeyError for a channel that is not the protocol's. (Memoised:
     called for every message received.)"""
     hit = _parsed.get(channel)

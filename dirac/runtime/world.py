@@ -32,7 +32,7 @@ from .store import dump
 
 FB = m.hal_feedback_t
 STATUS = {"blocked": FB.BLOCKED, "timeout": FB.TIMEOUT}
-WATCHED = ("DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
+WATCHED = ("DIRAC_SUPER_HEARTBEAT",)  # and each zone's TICK_ACK and LEADER
 
 
 def status_of(f: Feedback) -> int:
@@ -59,7 +59,8 @@ class WorldServer:
         self.supers_by_term: dict[int, set[int]] = {}
         self.super_now: tuple[int, int] | None = None  # (term, robot) of the latest heartbeat
         self.repeats = self.bad = 0
-        self.channels = [CMD_CHANNEL, *WATCHED, *(zone_channel(z, "TICK_ACK") for z in range(zones))]
+        self.channels = [CMD_CHANNEL, *WATCHED, *(zone_channel(z, "TICK_ACK") for z in range(zones)),
+                         *(zone_channel(z, "LEADER") for z in range(zones))]
 
     def _fb(self, robot: int, seq: int, tick: int, status: int, cell: int) -> Publish:
         f = FB()
@@ -123,7 +124,7 @@ class WorldServer:
             s.add(bytes(a.digest))
             if len(s) == 2:
                 self.digest_splits += 1
-        elif channel == "DIRAC_LEADER":
+        elif channel.endswith("_LEADER"):
             prev = self.leader_of.get(a.zone)
             if prev != a.leader_id:
                 self.leader_changes += prev is not None

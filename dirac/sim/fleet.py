@@ -58,7 +58,7 @@ from .network import SimNetwork
 from .results import SimResult
 from .stale import Parked, StaleMemo, stale_assignment
 
-OBSERVED = ("TICK_ACK", "DIRAC_LEADER", "DIRAC_SUPER_HEARTBEAT")
+OBSERVED = ("TICK_ACK", "LEADER", "DIRAC_SUPER_HEARTBEAT")
 FANOUT = 8  # a send with more copies than this is queued as one stream (FleetSim._enqueue)
 DECODED_PER_ROBOT = 8  # share=True: decoded payloads kept for byte-identical re-sends, per robot
 Progress = Callable[[int, int, int], None]  # (tick, jobs done, jobs total)
@@ -214,7 +214,7 @@ class FleetSim(FaultDriver, EventLoop):
         _, topic = parse_channel(p.channel)
         if topic in OBSERVED:
             self._observe(topic, p, msg)
-        if topic == "DIRAC_LEADER" and msg is not None:
+        if topic == "LEADER" and msg is not None:
             self._publish_assignment(src, p.channel, p.data, msg)
             return
         seq, channel, data = self.seq, p.channel, p.data
@@ -241,8 +241,8 @@ class FleetSim(FaultDriver, EventLoop):
         heapq.heappush(events, rest.pop())
 
     def _publish_assignment(self, src: int, channel: str, data: bytes, msg) -> None:
-        """A leader assignment to the whole fleet: only the copies that may
-        change their receiver are queued, the others parked (stale.py)."""
+        """A leader assignment to the zone's neighbourhood: only the copies
+        that may change their receiver are queued, the others parked (stale.py)."""
         seq, nodes = self.seq, self._node
         times, dsts = self.net.send_numpy(self.now, src, channel, data)  # copy k has seq seq + 1 + k
         known = self.stale.known(msg)
@@ -289,7 +289,7 @@ class FleetSim(FaultDriver, EventLoop):
             s.add(bytes(a.digest))
             if len(s) == 2:
                 self.digest_splits += 1
-        elif topic == "DIRAC_LEADER":
+        elif topic == "LEADER":
             prev = self.leader_of.get(a.zone)
             if prev != a.leader_id:
                 if prev is not None:

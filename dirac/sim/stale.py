@@ -1,7 +1,7 @@
 """Shortcut: deliveries that cannot change their receiver are not queued.
 
 The super-leader re-announces every zone's leader each fifth heartbeat to
-every robot, for those that missed one: Z x N deliveries, nearly all of an
+the zone's and its neighbours' robots, for those that missed one: nearly all of an
 assignment the robot already holds, which ``Node._on_leader`` drops at
 once without touching any state. A stale assignment stays stale for the
 same node (the terms it compares with only grow), so the simulator decides

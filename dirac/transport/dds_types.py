@@ -21,7 +21,7 @@ and every field keeps its LCM name, in order, with these types:
 Channels (``dirac.protocol.wire``) map one to one onto ROS 2 topics:
 
     DIRAC_Z4_DB_UPDATE  <->  rt/dirac/zone_4/db_update   (typed: AgentState_)
-    DIRAC_LEADER        <->  rt/dirac/leader             (typed: LeaderAssignment_)
+    DIRAC_ELECTION      <->  rt/dirac/election           (typed: ElectionReport_)
     DIRAC_HAL_CMD       <->  rt/dirac/raw/DIRAC_HAL_CMD  (RawMessage_: the LCM bytes)
 
 Any other channel (not the protocol's, or not in its canonical spelling, such
@@ -186,7 +186,7 @@ class Route:
 
     channel: str
     topic: str
-    kind: str  # the wire topic ('DB_UPDATE', 'DIRAC_LEADER') or 'RAW': picks the QoS
+    kind: str  # the wire topic ('DB_UPDATE', 'DIRAC_ELECTION') or 'RAW': picks the QoS
     type: IdlType | None
 
     @property

@@ -7,7 +7,8 @@ process's LCM thread. So a channel's port is chosen by who listens to it
 (its audience), and a robot's sockets are on the ports of what it hears:
 
     offset  channels                                          heard by
-    0       DIRAC_LEADER, DIRAC_SUPER_HEARTBEAT, _VOTE_REQUEST  every robot
+    0       DIRAC_SUPER_HEARTBEAT, _VOTE_REQUEST, DIRAC_Z<Z>_LEADER  every robot (a zone's
+            namings: its robots and its neighbours', who change as robots move)
     1       DIRAC_ZONE_SUMMARY, DIRAC_ELECTION, DIRAC_SUPER_VOTE the super-leader (and candidates)
     2       DIRAC_JOB_ACK, DIRAC_JOB_DONE, DIRAC_ASSIGNMENTS    the job controller
     3       DIRAC_HAL_CMD                                     the world
@@ -40,7 +41,7 @@ GLOBAL_OFFSETS = {
     "DIRAC_HAL_CMD": HAL_CMD,
 }  # any other channel: FLEET
 ZONE_AUDIENCE = {"GLOBAL_TICK": TO_MEMBERS, "SNAPSHOT": TO_MEMBERS, "RESYNC": TO_MEMBERS,
-                 "ROUND_DONE": BETWEEN_LEADERS}  # any other zone topic: TO_LEADER
+                 "ROUND_DONE": BETWEEN_LEADERS}  # LEADER: FLEET; any other zone topic: TO_LEADER
 HAL_FB = "DIRAC_HAL_FB_"
 ZONE_PREFIX = "DIRAC_Z"
 
@@ -66,7 +67,7 @@ def _offset(channel: str) -> int:
     if channel.startswith(ZONE_PREFIX):
         head, _, topic = channel[len(ZONE_PREFIX):].partition("_")
         if head.isdigit():
-            return zone_offset(int(head), ZONE_AUDIENCE.get(topic, TO_LEADER))
+            return FLEET if topic == "LEADER" else zone_offset(int(head), ZONE_AUDIENCE.get(topic, TO_LEADER))
     if channel.startswith(HAL_FB):
         tail = channel[len(HAL_FB):]
         if tail.isdigit():

@@ -277,7 +277,7 @@ _HANDLERS = {
     "GLOBAL_TICK": FleetModel._global_tick,
     "SNAPSHOT": FleetModel._snapshot,
     "MANDATE": FleetModel._mandate,
-    "DIRAC_LEADER": FleetModel._leader,
+    "LEADER": FleetModel._leader,
     "DIRAC_SUPER_HEARTBEAT": FleetModel._super_heartbeat,
     "DIRAC_ZONE_SUMMARY": FleetModel._summary,
     "JOBS": FleetModel._jobs_msg,

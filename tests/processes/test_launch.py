@@ -41,7 +41,7 @@ def test_record_replays(first):
     _, rec = first
     events = list(lcm.EventLog(str(rec), "r"))
     channels = {e.channel for e in events}
-    assert "DIRAC_LEADER" in channels and "DIRAC_HAL_CMD" in channels
+    assert any(c.endswith("_LEADER") for c in channels) and "DIRAC_HAL_CMD" in channels
     assert any(c.endswith("_GLOBAL_TICK") for c in channels)
     # lcm-logplayer plays the whole log (into memq: nothing leaves the process)
     r = subprocess.run([lcm_binary("lcm-logplayer"), "-s", "50", "-l", "memq://", str(rec)],
