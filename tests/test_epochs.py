@@ -25,14 +25,14 @@ def test_a_better_candidate_for_hysteresis_epochs_takes_over_at_a_set_round():
     assert msgs(out, "_LEADER") == []
     last = E + (CFG.hysteresis - 1) * CFG.balance_ticks
     (a,) = msgs(sl.on_summary(better(epoch=last, t=t), t), "_LEADER")
-    assert (a.zone, a.leader_id, a.previous_leader_id) == (4, 3, 7)
+    assert (a.zone, a.leader_id, a.previous_leader_id, a.previous_leader_term) == (4, 3, 7, T1 | 99)
     assert a.handover_tick == last + CFG.handover_lead and a.tick == a.handover_tick - 1
     # the renamed leader runs the rounds before it under leases that end there
     (lease,) = msgs(sl.on_summary(better(epoch=last, tick=last + 1, t=t + 50), t + 50), "Z4_LEASE")
     assert (lease.leader_id, lease.leader_term, lease.until_tick) == (7, T1 | 99, a.handover_tick)
     # re-announcements carry the hand-over round too
     again = [x for x in msgs(sl.on_timer(t + 500), "_LEADER") if x.zone == 4]
-    assert [x.handover_tick for x in again] in ([], [a.handover_tick])
+    assert [(x.handover_tick, x.previous_leader_term) for x in again] in ([], [(a.handover_tick, T1 | 99)])
     # from its round on, only the new leader counts
     assert msgs(sl.on_summary(better(epoch=last, tick=a.handover_tick, t=t + 900), t + 900), "DIRAC_LEASE") == []
 

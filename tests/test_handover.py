@@ -13,10 +13,10 @@ OLD, NEW = (1 << 24) | 1, (1 << 24) | 2  # zone 0's leader terms before and afte
 F = 10  # the hand-over round
 
 
-def renaming(leader, previous, at=F, term=NEW):
+def renaming(leader, previous, at=F, term=NEW, previous_term=0):
     a = m.leader_assignment_t()
     a.super_term, a.zone, a.leader_id, a.leader_term, a.tick = 1, 0, leader, term, at - 1
-    a.previous_leader_id, a.handover_tick = previous, at
+    a.previous_leader_id, a.handover_tick, a.previous_leader_term = previous, at, previous_term
     return a.encode()
 
 
@@ -41,6 +41,26 @@ def test_a_member_follows_the_renamed_leader_for_the_rounds_before_the_hand_over
     assert n.agent.stats["stale"] == 0
     n.handle("DIRAC_Z0_GLOBAL_TICK", tick_msg(F, 5, OLD), 30.0)  # the hand-over round is the new one's
     assert n.agent.stats["stale"] == 1
+
+
+def test_a_robot_that_never_heard_the_renamed_leader_named_follows_it_till_the_hand_over():
+    """It came into the zone's neighbourhood during the hand-over, so the
+    renaming is the first naming of the zone it hears: it follows the old
+    leader, whose term the renaming says, for the rounds before F (before,
+    it answered the new term alone and the zone's round waited for it: the
+    process bench's 30 robots at a 20 ms step, a second a round)."""
+    n = node(robot=1, cell=9)
+    n.start(0.0)
+    n.agent.committed = 3
+    n.handle("DIRAC_Z0_LEADER", renaming(6, 5, previous_term=OLD), 10.0)
+    assert n.leaders[0] == (6, NEW) and n.outgoing[0] == (5, OLD, F)
+    (st,) = published(n.handle("DIRAC_Z0_GLOBAL_TICK", tick_msg(4, 5, OLD), 20.0), "DIRAC_Z0_DB_UPDATE")
+    assert (st.tick, st.term) == (4, OLD) and n.agent.stats["stale"] == 0
+    unsaid = node(robot=1, cell=9)  # a renaming that does not say the term: followed at once, as before
+    unsaid.start(0.0)
+    unsaid.agent.committed = 3
+    unsaid.handle("DIRAC_Z0_LEADER", renaming(6, 5), 10.0)
+    assert unsaid.leaders[0] == (6, NEW) and 0 not in unsaid.outgoing
 
 
 def test_a_renaming_at_a_round_already_reached_is_followed_at_once():

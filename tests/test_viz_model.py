@@ -175,7 +175,9 @@ def test_a_launched_run_recorded_by_lcm_logger(tmp_path):
     world = truth["world"]
     assert [r[1] for r in last["robots"]] == world["positions"]  # the world's ground truth
     assert {z[0]: z[1] for z in last["zones"]} == {int(z): r for z, r in world["leader_of"].items()}
-    assert last["super"][0] == world["super"] and last["tick"] == world["max_tick"]
+    # the viz shows the latest round opened, the world the latest executed: the
+    # fleet may have opened one more as the launch stopped it
+    assert last["super"][0] == world["super"] and last["tick"] - world["max_tick"] in (0, 1)
     assert sum(j[2] == DONE for j in last["jobs"]) == truth["jobs"]["jobs_done"] == len(last["jobs"])
     assert last["counts"]["undecodable"] == 0
     assert last["counts"]["foreign"] == sum(e.channel == "LCM_SELF_TEST" for e in log.events) > 0  # lcm's own

@@ -27,10 +27,20 @@ class Handover:
     """``Node``'s hand-over between leaders."""
 
     def _defer(self: Node, a: m.leader_assignment_t) -> bool:
-        """A renaming at a later round: followed from that round on."""
+        """A renaming at a later round: followed from that round on. The
+        leader it renames is followed till then even if this robot never
+        heard it named: zone-scoped namings reach a robot only from its
+        neighbourhood, and one that came into it during a hand-over would
+        otherwise answer the next leader's term alone, and the zone's rounds
+        wait for it till they time out (process bench, 30 robots at a 20 ms
+        step: rounds 44 and 45 of zone 3 took a second each)."""
         cur = self.leaders.get(a.zone)
         at = a.handover_tick
-        if at < 0 or cur is None or cur[0] != a.previous_leader_id or self.agent.k >= at:
+        if at < 0 or self.agent.k >= at:
+            return False
+        if a.previous_leader_term > 0:  # (0: not said, as an older sender's)
+            cur = (a.previous_leader_id, a.previous_leader_term)
+        if cur is None or cur[0] != a.previous_leader_id:
             return False
         self.outgoing[a.zone] = (cur[0], cur[1], at)
         self.leaders[a.zone] = (a.leader_id, a.leader_term)

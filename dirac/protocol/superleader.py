@@ -245,9 +245,11 @@ class SuperLeader(Epochs):
         # a vacancy at floor 70, then a leader at 64, and round 65 run twice)
         a.tick = max([-1 if own is None else own, *nbrs, self.floors.get(zone, -1)])
         o = self.outgoing.get(zone)
-        a.handover_tick = -1
+        a.handover_tick, a.previous_leader_term = -1, 0
         if o is not None and (leader, term) != o[:2]:  # a renaming: at its round, past the old leader's
             a.handover_tick, a.tick = o[2], o[2] - 1
+            if o[0] == a.previous_leader_id:
+                a.previous_leader_term = o[1]
         return a
 
     def _elect(self, now: float) -> list[Output]:
