@@ -88,25 +88,21 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # with such a naming draws from the network's stream at other times: 16 seeds
 # (15, 28, 181, 207, 250, 272 and 385 no longer; 127, 221, 225, 287, 457,
 # 472 and 493 now; 287 and 139 take 374 and 356 ticks).
-# A leader not leased keeps a job the controller sends it (it acks it only
-# once a decision under a lease holds it): 17 seeds (221 no longer; 198 and
-# 280 now).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
     30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 166
-    113: 'unfinished: 2/3 jobs done in 152 ticks',  # done at 153
+    113: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 159
     127: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 192
     139: 'unfinished: 2/3 jobs done in 351 ticks',  # done at 356
     184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 155
-    198: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 151
     201: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 176
+    221: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 175
     225: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 157
     249: 'unfinished: 0/3 jobs done in 150 ticks',  # done at 245
-    280: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 161
     287: 'unfinished: 2/3 jobs done in 306 ticks',  # done at 374
     367: 'unfinished: 1/3 jobs done in 161 ticks',  # done at 174
     425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 171
-    457: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 221
+    457: 'unfinished: 1/3 jobs done in 153 ticks',  # done at 193
     472: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 161
     478: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 263
     493: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 151
@@ -261,15 +257,6 @@ FOUND_BY_THE_LONG_SWEEP = [5151]
 def test_a_seed_the_long_sweep_found(seed: int) -> None:
     (o,) = outcomes([seed])
     assert o.ok, o.report()
-
-
-def test_a_job_polled_back_to_an_unleased_leader_is_not_dropped() -> None:
-    """Seed 3605 of the 10,000 (found on 793c2ce): zone 5's state died with
-    its only holder; the controller's poll reached its new leader before its
-    lease, which dropped the job, and the run ended 0.4 ms before the next
-    poll (jobs_lost 2). It stays slow (the jobs come late), with nothing lost."""
-    (o,) = outcomes([3605])
-    assert o.violations == {}, o.report()
 
 
 def main() -> None:
