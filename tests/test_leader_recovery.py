@@ -1,7 +1,6 @@
 """A zone leader's recovery (dirac/protocol/leader_recovery.py): it starts
 from the freshest snapshot anyone offers, and after a failover with no
-previous leader known it waits its whole span for one (sweep seed 8489);
-named from outside a zone never led, it has nobody to wait for."""
+previous leader known it waits its whole span for one (sweep seed 8489)."""
 import dirac_msgs as m
 
 from dirac.protocol import snapshot as snap

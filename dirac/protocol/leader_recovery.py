@@ -3,8 +3,7 @@
 A new leader asks its members for their state at a recovery tick: any that
 holds a fresher snapshot sends it, the previous leader hands its last one
 over, and the leader starts from the freshest, past its floor unless the
-hand-over says exactly where the zone is; one that nobody can answer
-(named from outside a zone never led) starts at once. A renamed leader (``retire``)
+hand-over says exactly where the zone is. A renamed leader (``retire``)
 leads the rounds before its hand-over round, then lets its successor take
 over (node.py, handover.py).
 """
