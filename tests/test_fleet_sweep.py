@@ -83,29 +83,24 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # meanwhile): they start past all their zone can have run since a round
 # decided there, which skips round numbers: 16 seeds (113, 139, 181, 250 and
 # 367 now; 139 and 272 take 365 and 340 ticks, round numbers skipped included).
-# A leader named from outside a zone never led opens its first round at
-# once instead of waiting out its recovery (nobody can answer it): every run
-# with such a naming draws from the network's stream at other times: 16 seeds
-# (15, 28, 181, 207, 250, 272 and 385 no longer; 127, 221, 225, 287, 457,
-# 472 and 493 now; 287 and 139 take 374 and 356 ticks).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 166
-    113: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 159
-    127: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 192
-    139: 'unfinished: 2/3 jobs done in 351 ticks',  # done at 356
-    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 155
-    201: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 176
-    221: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 175
-    225: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 157
-    249: 'unfinished: 0/3 jobs done in 150 ticks',  # done at 245
-    287: 'unfinished: 2/3 jobs done in 306 ticks',  # done at 374
-    367: 'unfinished: 1/3 jobs done in 161 ticks',  # done at 174
-    425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 171
-    457: 'unfinished: 1/3 jobs done in 153 ticks',  # done at 193
-    472: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 161
-    478: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 263
-    493: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 151
+    15: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 164
+    28: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 176
+    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 175
+    113: 'unfinished: 2/3 jobs done in 192 ticks',  # done at 202
+    139: 'unfinished: 2/3 jobs done in 341 ticks',  # done at 365
+    181: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 152
+    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
+    201: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 154
+    207: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 176
+    249: 'unfinished: 0/3 jobs done in 150 ticks',  # done at 231
+    250: 'unfinished: 2/3 jobs done in 193 ticks',  # done at 193
+    272: 'unfinished: 1/3 jobs done in 297 ticks',  # done at 340
+    367: 'unfinished: 1/3 jobs done in 163 ticks',  # done at 194
+    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 173
+    425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
+    478: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 177
 }
 
 
