@@ -4,10 +4,11 @@ Each seed is exactly the run ``dirac sim --sweep`` and ``tests/test_fleet_sweep.
 make for it: 3 robots and 3 random jobs on the paper map (3x3 zones), the fault
 plan ``random_faults(default_rng([seed, 1]), 3, 9, 150)`` (base loss up to 0.3,
 duplication, reordering, up to three crashes each restarted, partitions, loss
-bursts, all healed before tick 105), at most 150 ticks. A run *violates* if the
+bursts, all healed before tick 105), at most 150 rounds (``--max-ticks``: a
+leader's skip of round numbers counts one). A run *violates* if the
 world or the controller saw a collision, a lost or duplicated job, two digests
 for one zone round or two super-leaders in a term; it is *unfinished* if jobs
-were left at tick 150. Every unfinished seed is run again with 1,000 ticks:
+were left after those rounds. Every unfinished seed is run again with 1,000:
 *slow* if it then finishes, *stuck* if not.
 
     .venv/bin/python bench/sweep_bench.py                 # 10,000 seeds (~2 h on 2 cores)
@@ -91,10 +92,10 @@ def summarise(rows: list[dict[str, Any]], wall: float) -> tuple[list[list[Any]],
     table = [
         ["seeds run", len(rows), "-"],
         ["with a violation", violated, "0"],
-        ["unfinished in 150 ticks", len(unfinished), "-"],
-        ["  of them finished within 1,000 ticks (slow)", slow, "-"],
+        ["unfinished in 150 rounds", len(unfinished), "-"],
+        ["  of them finished within 1,000 rounds (slow)", slow, "-"],
         ["  of them still unfinished (stuck)", len(unfinished) - slow, "0"],
-        ["finished in 150 ticks", sum(1 for r in rows if r["finished"] and not r["violations"]), "-"],
+        ["finished in 150 rounds", sum(1 for r in rows if r["finished"] and not r["violations"]), "-"],
         ["wall s", f"{wall:.0f}", "-"],
         ["seeds / s", f"{len(rows) / wall:.2f}" if wall > 0 else "-", "-"],
     ]
@@ -120,7 +121,7 @@ def write_png(path: Path, rows: list[dict[str, Any]]) -> None:
     ax.hist(fin, bins=range(0, MAX_TICKS + 6, 5), color="#4c72b0")
     ax.set_xlabel("ticks until every job was done")
     ax.set_ylabel("seeds")
-    ax.set_title(f"fleet sweep: {len(rows)} seeds, {len(rows) - len(fin)} not finished in {MAX_TICKS} ticks")
+    ax.set_title(f"fleet sweep: {len(rows)} seeds, {len(rows) - len(fin)} not finished in {MAX_TICKS} rounds")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
@@ -150,7 +151,7 @@ def main(argv_: Sequence[str] | None = None) -> int:
         md.append("violations by kind: " + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())) + "\n")
     md += ["## Failing seeds (replay with the command)\n"] + [
         f"- seed {r['seed']}: {r['violations'] or 'unfinished'}"
-        f"{'' if 'long' not in r else (' (finishes at tick %d given 1,000)' % r['long']['ticks'] if r['long']['finished'] else ' (stuck at 1,000 ticks)')}"
+        f"{'' if 'long' not in r else (' (finishes at round %d given 1,000 rounds)' % r['long']['ticks'] if r['long']['finished'] else ' (stuck after 1,000 rounds)')}"
         f": `{r['replay']}`" for r in failing]
     write_text(OUT / "sweep.md", "\n".join(md) + "\n")
     write_json(OUT / "sweep.json", compact(meta, table, kinds, rows))

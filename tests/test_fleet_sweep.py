@@ -50,7 +50,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (16 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (3 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
 # at the tick in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -83,24 +83,25 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # meanwhile): they start past all their zone can have run since a round
 # decided there, which skips round numbers: 16 seeds (113, 139, 181, 250 and
 # 367 now; 139 and 272 take 365 and 340 ticks, round numbers skipped included).
+# A leader named from outside a zone never led opens its first round at
+# once instead of waiting out its recovery (nobody can answer it): every run
+# with such a naming draws from the network's stream at other times: 16 seeds
+# (15, 28, 181, 207, 250, 272 and 385 no longer; 127, 221, 225, 287, 457,
+# 472 and 493 now; 287 and 139 take 374 and 356 ticks).
+# A leader not leased keeps a job the controller sends it (it acks it only
+# once a decision under a lease holds it): 17 seeds (221 no longer; 198 and
+# 280 now).
+# The tick budget (--max-ticks) counts rounds run, a leader's skip of round
+# numbers counting one, no longer round numbers: a skip no longer ends a run
+# in the middle of the recovery that made it (sweep seed 2037: a job held
+# only by the controller after its zone's holders crashed, the run ended
+# 1.4 s after the restarts by a skip of 230 round numbers): 3 seeds (every
+# other seed above finishes; 127 now).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    15: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 164
-    28: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 176
-    30: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 175
-    113: 'unfinished: 2/3 jobs done in 192 ticks',  # done at 202
-    139: 'unfinished: 2/3 jobs done in 341 ticks',  # done at 365
-    181: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 152
-    184: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 153
-    201: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 154
-    207: 'unfinished: 1/3 jobs done in 150 ticks',  # done at 176
-    249: 'unfinished: 0/3 jobs done in 150 ticks',  # done at 231
-    250: 'unfinished: 2/3 jobs done in 193 ticks',  # done at 193
-    272: 'unfinished: 1/3 jobs done in 297 ticks',  # done at 340
-    367: 'unfinished: 1/3 jobs done in 163 ticks',  # done at 194
-    385: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 173
-    425: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 170
-    478: 'unfinished: 2/3 jobs done in 150 ticks',  # done at 177
+    127: 'unfinished: 2/3 jobs done in 151 rounds (to round 189)',  # done at round 190 (154 rounds run)
+    478: 'unfinished: 1/3 jobs done in 151 rounds (to round 181)',  # done at round 262 (228 rounds run)
+    493: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 151 (152 rounds run)
 }
 
 
@@ -123,7 +124,8 @@ class Outcome:
     spec: str
     violations: dict
     finished: bool
-    ticks: int
+    ticks: int  # the last round number (a leader's skip of round numbers included)
+    rounds: int  # rounds run (the budget: a skip counts one)
     jobs_done: int
     stalled_at: int | None  # the fleet's tick when the run was stopped as stalled
 
@@ -137,7 +139,7 @@ class Outcome:
             if self.stalled_at is not None:
                 parts.append(f"stalled at tick {self.stalled_at} ({self.jobs_done}/{JOBS} jobs done)")
             else:
-                parts.append(f"unfinished: {self.jobs_done}/{JOBS} jobs done in {self.ticks} ticks")
+                parts.append(f"unfinished: {self.jobs_done}/{JOBS} jobs done in {self.rounds} rounds (to round {self.ticks})")
         return ", ".join(parts) or "ok"
 
     def report(self) -> str:
@@ -151,7 +153,8 @@ def run_seed(seed: int) -> Outcome:
     _watch(sim, stalled)
     res = sim.run()
     s = res.summary
-    return Outcome(seed, str(p), dict(res.violations), bool(s["finished"]), int(s["ticks"]), int(s["jobs_done"]),
+    return Outcome(seed, str(p), dict(res.violations), bool(s["finished"]), int(s["ticks"]),
+                   int(s["rounds_run"]), int(s["jobs_done"]),
                    stalled[0] if stalled else None)
 
 
@@ -252,6 +255,27 @@ FOUND_BY_THE_LONG_SWEEP = [5151]
 def test_a_seed_the_long_sweep_found(seed: int) -> None:
     (o,) = outcomes([seed])
     assert o.ok, o.report()
+
+
+def test_a_job_polled_back_to_an_unleased_leader_is_not_dropped() -> None:
+    """Seed 3605 of the 10,000 (found on 793c2ce): zone 5's state died with
+    its only holder; the controller's poll reached its new leader before its
+    lease, which dropped the job, and the run ended 0.4 ms before the next
+    poll (jobs_lost 2). It stays slow (the jobs come late), with nothing lost."""
+    (o,) = outcomes([3605])
+    assert o.violations == {}, o.report()
+
+
+def test_a_skip_of_round_numbers_counts_one_round_of_the_budget() -> None:
+    """Seed 2037 of the 10,000 (found on d75a61d, when --max-ticks counted
+    round numbers): zone 2's holders crashed, its job was left with the
+    controller alone, and after the restarts a floorless renaming skipped
+    230 round numbers, which spent the budget 1.4 s later with the one poll
+    that reached the new leader lost (jobs_lost 1). The budget now counts
+    the rounds run: the run goes on to round 416, nothing lost."""
+    (o,) = outcomes([2037])
+    assert o.violations == {}, o.report()
+    assert (o.rounds, o.ticks) == (MAX_TICKS + 1, 416)
 
 
 def main() -> None:

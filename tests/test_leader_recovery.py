@@ -1,6 +1,7 @@
 """A zone leader's recovery (dirac/protocol/leader_recovery.py): it starts
 from the freshest snapshot anyone offers, and after a failover with no
-previous leader known it waits its whole span for one (sweep seed 8489)."""
+previous leader known it waits its whole span for one (sweep seed 8489);
+named from outside a zone never led, it has nobody to wait for."""
 import dirac_msgs as m
 
 from dirac.protocol import snapshot as snap
@@ -8,9 +9,9 @@ from dirac.protocol.leader import RECOVER, WAIT, ZoneLeader
 from test_leader import CFG, GRID, LAYOUT, TERM, state
 
 
-def leader(unknown_past: bool, latest=None) -> ZoneLeader:
-    return ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, latest, -1, 0.0, lambda: 0,
-                      vacant={1}, unknown_past=unknown_past)
+def leader(unknown_past: bool, latest=None, cell: int = 0, previous: int | None = None) -> ZoneLeader:
+    return ZoneLeader(0, 0, TERM, GRID, LAYOUT, CFG, {0: (0, TERM)}, latest, -1, 0.0, lambda: cell,
+                      vacant={1}, unknown_past=unknown_past, previous=previous)
 
 
 def handover(robot: int, tick: int) -> m.resync_response_t:
@@ -79,3 +80,27 @@ def test_a_resent_recovery_tick_asks_only_whom_it_lacks():
     assert ldr.best.tick == 5
     (third,) = ticks(ldr.on_timer(ldr.resend_at))
     assert list(third.members) == [0]
+
+
+OUTSIDE = GRID.cell(2, 7)  # in zone 1's band only
+
+
+def test_an_outsider_named_to_a_zone_never_led_does_not_wait_out_its_recovery():
+    """Nobody can answer: no robot was reported in the zone, none holds a
+    snapshot of it, and the leader is not in it (a launch of 10 robots held
+    the fleet 2 s at tick 2 for such a zone, p99 687 ms)."""
+    assert not LAYOUT.in_band(0, OUTSIDE)
+    ldr = leader(unknown_past=False, cell=OUTSIDE)
+    ldr.on_timer(0.0)
+    assert ldr.phase == WAIT and ldr.tick == -1
+    assert [t.tick for t in ticks(ldr.on_timer(CFG.round_ms))] == [0]  # its first round, paced
+
+
+def test_a_leader_in_its_zone_or_with_a_past_still_waits_for_an_answer():
+    for ldr in (leader(unknown_past=False),  # its own state comes
+                leader(unknown_past=False, cell=OUTSIDE, previous=7),  # the previous leader may hand over
+                leader(unknown_past=True, cell=OUTSIDE),  # after a failover: whoever led last
+                leader(unknown_past=False, cell=OUTSIDE, latest=snap.build(0, 0, TERM - 1, 4, [], [], [], [], [], []))):
+        ldr.on_timer(0.0)
+        ldr.on_timer(2 * CFG.state_timeout_ms - 1)
+        assert ldr.phase == RECOVER

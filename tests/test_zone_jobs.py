@@ -62,11 +62,24 @@ def test_an_obstacle_is_refused_with_its_coordinates():
     assert ack.status == m.job_ack_t.REFUSED_OBSTACLE and "(x=2, y=4)" in ack.reason
 
 
-@pytest.mark.parametrize("leased, cell, taken", [(True, 9, True), (False, 9, False), (True, GRID.cell(0, 6), False)])
-def test_a_job_is_taken_only_leased_and_only_in_its_own_zone(leased, cell, taken):
+@pytest.mark.parametrize("leased, cell, taken", [(True, 9, True), (False, 9, True), (True, GRID.cell(0, 6), False)])
+def test_a_job_is_taken_only_in_its_own_zone_leased_or_not(leased, cell, taken):
+    """Unleased too: a leader just named, whose zone's state died with its
+    only holder, keeps the job the controller's poll brought back (sweep
+    seed 3605); only a decision, under a lease, holds and acks it."""
     zj = jobs()
     assert zj.on_job(job(3, cell), ZoneState(), leased) == []
     assert (3 in zj.new_jobs) == taken
+
+
+def test_unleased_it_answers_nothing_and_takes_no_job_it_holds_done_or_on_an_obstacle():
+    z = ZoneState()
+    z.done[4] = (2, 30)
+    z.pool[5] = job(5, 10)
+    zj = jobs()
+    for j in (job(4, 9), job(5, 10), job(2, GRID.cell(4, 2))):
+        assert zj.on_job(j, z, False) == []
+    assert zj.new_jobs == {}
 
 
 def test_a_done_job_is_a_duplicate_confirmed_again_and_a_held_one_a_duplicate():

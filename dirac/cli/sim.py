@@ -43,7 +43,8 @@ def add_arguments(p: argparse.ArgumentParser, arenas_flag: bool = True) -> None:
                    help="e.g. loss=0.1,dup=0.02,crash-leader@200,crash-super@400,"
                         "partition=zone4@300-500,restart@600")
     p.add_argument("--no-balance", action="store_true", help="no migration mandates")
-    p.add_argument("--max-ticks", type=int, default=2000, metavar="K")
+    p.add_argument("--max-ticks", type=int, default=2000, metavar="K",
+                   help="stop after K rounds past the first (a leader's skip of round numbers counts one)")
     p.add_argument("--no-shortcuts", action="store_true",
                    help="every robot decodes every payload and runs its own planner")
     if arenas_flag:

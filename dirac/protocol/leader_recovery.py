@@ -3,7 +3,8 @@
 A new leader asks its members for their state at a recovery tick: any that
 holds a fresher snapshot sends it, the previous leader hands its last one
 over, and the leader starts from the freshest, past its floor unless the
-hand-over says exactly where the zone is. A renamed leader (``retire``)
+hand-over says exactly where the zone is; one that nobody can answer
+(named from outside a zone never led) starts at once. A renamed leader (``retire``)
 leads the rounds before its hand-over round, then lets its successor take
 over (node.py, handover.py).
 """
@@ -48,6 +49,19 @@ class Recovery:
         if self.takeover:  # the previous leader finishes its round first (up to its execute timeout)
             self.deadline = now + self.cfg.exec_timeout_ms + 2 * self.cfg.state_timeout_ms
         self.resend_at = now  # the tick goes out at the first on_timer
+        if self._nobody_to_hear():
+            self.deadline = now
+
+    def _nobody_to_hear(self: ZoneLeader) -> bool:
+        """A zone never led (the fleet's first term, no previous leader, no
+        snapshot) named to a leader outside it: the super-leader heard of no
+        robot in it, no robot can hold a snapshot of it, and the leader does
+        not answer its own tick. Its recovery would only wait out its span
+        (2 x state_timeout: 2 s in a launch, the fleet held a round behind
+        it); a robot that came in since joins in the first round instead."""
+        return (self.best is None and self.previous is None and not self.takeover
+                and not self.floorless and not self.unknown_past
+                and not self.layout.in_band(self.zone, self.my_cell()))
 
     def _unheard(self: ZoneLeader) -> set[int]:
         """Whom the recovery tick asks (again): the members not heard yet, and

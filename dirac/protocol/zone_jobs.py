@@ -70,13 +70,22 @@ class ZoneJobs:
     def on_job(self, job: m.job_t, z: ZoneState, leased: bool) -> list[Output]:
         """Refused (off the map: zone 0 answers; on an obstacle), a
         duplicate (done: confirmed again; held), or taken for the next
-        decision; nothing while unleased (the controller sends it again)."""
+        decision. Unleased, it answers nothing (it may be deposed) but still
+        takes a job it does not hold: a leader just named, whose zone's
+        state died with its only holder, would otherwise drop the job the
+        controller's poll brought back and wait for the next poll (sweep
+        seed 3605: the run ended 0.4 ms before it, the job on the controller
+        alone). Only a decision, under a lease, holds and acks it."""
         if not self.grid.on_map(job.cell):
             if self.zone != 0:
                 return []
             return [self._ack(job.job_id, m.job_ack_t.REFUSED_OFF_MAP,
                               f"cell {job.cell} is off the {self.grid.height}x{self.grid.width} map")]
-        if self.layout.owner(job.cell) != self.zone or not leased:
+        if self.layout.owner(job.cell) != self.zone:
+            return []
+        if not leased:
+            if self.grid.is_free(job.cell) and job.job_id not in z.done and job.job_id not in z.pool:
+                self.new_jobs.setdefault(job.job_id, job)
             return []
         if not self.grid.is_free(job.cell):
             row, col = self.grid.coord(job.cell)

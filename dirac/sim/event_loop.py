@@ -49,7 +49,7 @@ class EventLoop:
                 self._world_dirty = True
             w = self._world_next() if self._world_dirty else self._world_due
             self._step(w is not None and w <= t)
-            if self._ctl_done or self.max_tick >= sc.max_ticks:
+            if self._ctl_done or self.rounds_run > sc.max_ticks:  # (rounds 0..max_ticks, skips counting one)
                 # the faults due by the last tick happen (a round-number skip
                 # can pass a restart's tick in this step; the robot's disk
                 # holds its zones' jobs: sweep seed 9266)

@@ -130,7 +130,8 @@ class FleetSim(FaultDriver, EventLoop):
         self.incarnation = [0] * self.n
         self.stable: dict[int, dict[str, object]] = {}  # robot -> its disk (what it persisted), kept across crashes
         self.crashed: set[int] = set()
-        self.max_tick = -1
+        self.max_tick = -1  # the highest round number any robot has completed
+        self.rounds_run = 0  # new highest rounds reached, a skip of round numbers counting one (the tick budget)
         self.tick_times: list[float] = []  # time the fleet first reached each tick
         self.digests: dict[tuple[int, int], set[bytes]] = {}
         self.digest_splits = 0
@@ -323,6 +324,7 @@ class FleetSim(FaultDriver, EventLoop):
         self._ctl_due = self.controller.deadline()
 
     def _advance(self, tick: int) -> None:
+        self.rounds_run += 1
         while self.max_tick < tick:
             self.max_tick += 1
             self.tick_times.append(self.now)

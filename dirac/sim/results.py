@@ -38,7 +38,7 @@ class SimResult:
             "jobs_published": s["jobs_published"], "jobs_done": s["jobs_done"], "jobs_lost": len(lost),
             "jobs_duplicated": s["jobs_duplicated"], "jobs_open": s["jobs_open"],
             "finished": ctl.done(),
-            "collisions": sim.world.collisions(), "ticks": ticks,
+            "collisions": sim.world.collisions(), "ticks": ticks, "rounds_run": sim.rounds_run,
             "makespan": makespan,
             "mean_job_latency": float(np.mean(lat)) if lat else None,
             "p95_job_latency": float(np.percentile(lat, 95)) if lat else None,
