@@ -436,8 +436,10 @@ def test_lost_jobs_counts_what_a_live_successor_holds() -> None:
 def test_seed_4729_finishes_and_a_launch_reports_what_the_simulator_holds() -> None:
     """The seed finishes given time; and lost_jobs reads a launch's agent
     reports (runtime.agent.held) as it reads the simulator's nodes: the same
-    verdict with any one robot left out."""
-    args = build_parser().parse_args(SEED_4729 + ["--max-ticks", "150"])
+    verdict with any one robot left out. (60 rounds: the run ends at round
+    218, past a skip of round numbers, with 2 jobs done and one robot alone
+    holding the third.)"""
+    args = build_parser().parse_args(SEED_4729 + ["--max-ticks", "60"])
     sim = FleetSim(cli_scenario(args, args.seed))
     sim.run()
     reports = {r: _node(held(n)) for r, n in sim.nodes.items()}

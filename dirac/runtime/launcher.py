@@ -279,12 +279,12 @@ class Launch:
 
     def _monitor(self, faults: ProcessFaults) -> tuple[bool, str]:
         limit = self.epoch + self.cfg.time_limit_s
-        last_print, tick = 0.0, -1
+        last_print, tick, rounds = 0.0, -1, 0
         while True:
             time.sleep(0.05)
             st = _read(self.run_dir / "world.status.json")
             jobs = _read(self.run_dir / "jobs.status.json")
-            tick = st.get("max_tick", tick)
+            tick, rounds = st.get("max_tick", tick), st.get("rounds_run", rounds)
             faults.step(tick, st)
             now = time.monotonic()
             if now - last_print >= 1.0:
@@ -296,7 +296,7 @@ class Launch:
                 return True, "jobs done"
             if not self.procs["world"].alive():
                 return False, "world died"
-            if tick >= self.cfg.spec.max_ticks:
+            if rounds > self.cfg.spec.max_ticks:  # (rounds 0..max_ticks, as FleetSim counts them)
                 return False, "max ticks"
             if now > limit:
                 return False, "time limit"

@@ -52,6 +52,7 @@ class WorldServer:
         self.last_fb: dict[int, m.hal_feedback_t] = {}  # robot -> latest status of its last seq
         self.seq_of: dict[tuple[int, int], int] = {}  # (robot, tick) -> seq
         self.max_tick, self.tick_times = -1, []
+        self.rounds_run = 0  # new highest rounds reached (a skip of round numbers counts one): the tick budget
         self.digests: dict[tuple[int, int], set[bytes]] = {}
         self.digest_splits = self.leader_changes = 0
         self.leader_of: dict[int, int] = {}
@@ -104,6 +105,7 @@ class WorldServer:
             seq = self.seq_of.pop((f.robot, f.tick), self.last_seq.get(f.robot, -1))
             out.append(self._fb(f.robot, seq, f.tick, status_of(f), f.cell))
             if f.ok and f.tick > self.max_tick:
+                self.rounds_run += 1
                 while self.max_tick < f.tick:
                     self.max_tick += 1
                     self.tick_times.append(now)
@@ -136,13 +138,13 @@ class WorldServer:
                 self.super_now = (a.term, a.robot_id)
 
     def describe(self) -> dict:
-        return {"max_tick": self.max_tick, "collisions": self.world.violations, "repeats": self.repeats,
+        return {"max_tick": self.max_tick, "rounds_run": self.rounds_run, "collisions": self.world.violations, "repeats": self.repeats,
                 "leader_of": {str(z): r for z, r in sorted(self.leader_of.items())},
                 "super": None if self.super_now is None else self.super_now[1],
                 "positions": list(self.world.positions.values())}
 
     def report(self) -> dict:
-        keep = ("max_tick", "tick_times", "digest_splits", "leader_changes", "leader_of", "super_terms",
+        keep = ("max_tick", "rounds_run", "tick_times", "digest_splits", "leader_changes", "leader_of", "super_terms",
                 "supers_by_term", "repeats", "bad")
         return {"world": self.world, **{k: getattr(self, k) for k in keep}}
 
