@@ -99,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"dirac sim: invariants violated: {res.violations}", file=sys.stderr)
         return 1
     if not s["finished"]:
-        print(f"dirac sim: not finished: {s['jobs_done']}/{s['jobs_published']} jobs done in {s['ticks']} ticks "
-              f"(--max-ticks {args.max_ticks})", file=sys.stderr)
+        print(f"dirac sim: not finished: {s['jobs_done']}/{s['jobs_published']} jobs done in {s['rounds_run']} rounds, "
+              f"to round {s['ticks']} (--max-ticks {args.max_ticks})", file=sys.stderr)
         return UNFINISHED
     return 0
 
@@ -138,7 +138,7 @@ def _sweep(args: argparse.Namespace) -> int:
         print(json.dumps(out, sort_keys=True))
     else:
         print(f"dirac sim --sweep: {args.sweep} seeds ran, {violated} with violations, "
-              f"{len(bad) - violated} unfinished in {args.max_ticks} ticks")
+              f"{len(bad) - violated} unfinished in {args.max_ticks} rounds")
         for b in bad:
             print(f"  seed {b['seed']}: {b}", file=sys.stdout)
     return 1 if violated else (UNFINISHED if bad else 0)

@@ -44,7 +44,8 @@ class ProcessRun:
         self.sc = SimpleNamespace(layout=spec.layout, seed=spec.seed, faults=faults, balance=spec.balance,
                                   share=False)
         self.n, self.now, self.fault_log = n, end_ms, fault_log
-        for k in ("max_tick", "rounds_run", "tick_times", "digest_splits", "leader_changes", "super_terms", "supers_by_term"):
+        for k in ("max_tick", "rounds_run", "tick_times", "digest_splits", "leader_changes", "super_terms",
+                  "supers_by_term"):
             setattr(self, k, w[k])
         self.agents = {r: a for r in range(n) if (a := _load(run_dir / f"agent-{r}.pkl")) is not None}
         self.nodes = {r: _node(a) for r, a in self.agents.items()}

@@ -138,14 +138,15 @@ class WorldServer:
                 self.super_now = (a.term, a.robot_id)
 
     def describe(self) -> dict:
-        return {"max_tick": self.max_tick, "rounds_run": self.rounds_run, "collisions": self.world.violations, "repeats": self.repeats,
+        return {"max_tick": self.max_tick, "rounds_run": self.rounds_run, "collisions": self.world.violations,
+                "repeats": self.repeats,
                 "leader_of": {str(z): r for z, r in sorted(self.leader_of.items())},
                 "super": None if self.super_now is None else self.super_now[1],
                 "positions": list(self.world.positions.values())}
 
     def report(self) -> dict:
-        keep = ("max_tick", "rounds_run", "tick_times", "digest_splits", "leader_changes", "leader_of", "super_terms",
-                "supers_by_term", "repeats", "bad")
+        keep = ("max_tick", "rounds_run", "tick_times", "digest_splits", "leader_changes", "leader_of",
+                "super_terms", "supers_by_term", "repeats", "bad")
         return {"world": self.world, **{k: getattr(self, k) for k in keep}}
 
 
