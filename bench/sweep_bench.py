@@ -11,7 +11,7 @@ for one zone round or two super-leaders in a term; it is *unfinished* if jobs
 were left after those rounds. Every unfinished seed is run again with 1,000:
 *slow* if it then finishes, *stuck* if not.
 
-    .venv/bin/python bench/sweep_bench.py                 # 10,000 seeds (~2 h on 2 cores)
+    .venv/bin/python bench/sweep_bench.py                 # 10,000 seeds (~45 min on 2 cores)
     .venv/bin/python bench/sweep_bench.py --quick         # 500 seeds
     .venv/bin/python bench/sweep_bench.py --seeds 2000 --start 500 --workers 2
 

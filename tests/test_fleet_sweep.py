@@ -51,8 +51,8 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
 # (3 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
-# Slow, not stuck, none violates an invariant: given 1000 ticks each finishes,
-# at the tick in the comment. Jobs now enter their zones at round 5 (a release
+# Slow, not stuck, none violates an invariant: given 1000 rounds each finishes,
+# at the round in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
 # zone it belongs to while that zone's leader is alive: 3 robots under up to
 # 30% loss and crashes take a few ticks more than 150, and a leader named
