@@ -29,7 +29,10 @@ A short row runs several times and counts its median run (``REPEAT``); the
 100-robot row runs again after the others (the growth target divides by its
 runs before and after, pooled: the machine drifts in minutes); the
 1,000-robot row then runs once more with each part of the simulator's work
-timed (``--breakdown``, bench/breakdown.py): where a robot-tick goes.
+timed (``--breakdown``, bench/breakdown.py): where a robot-tick goes. Each
+row's robots also run as null nodes (dirac/sim/null_round.py; ``--no-floor``
+skips it): the zone round's messages alone through the same simulator, a
+floor under the row's time.
 
 Writes bench/out/scale.md, scale.json and scale.png. Exit status 1 if a run
 raised or had a collision (or another safety violation). No timing is
@@ -70,6 +73,7 @@ from common import (
 from dirac.jobs_stream import random_jobs
 from dirac.sim import arenas
 from dirac.sim.fleet import FleetSim, Scenario, random_starts
+from dirac.sim.null_round import Floor, floor
 from dirac.world.grid import Grid
 from dirac.world.movingai import read_map
 from dirac.world.zones import ZoneLayout
@@ -184,6 +188,7 @@ class Record:
     peak_rss_mb: float | None = None  # the process's peak so far
     runs_us: list[float] = field(default_factory=list)  # us/robot-tick of every run of the row, ascending
     error: str | None = None
+    floor: Floor | None = None  # the round's messages alone, the same robots and ticks (null_round.py)
     tick_wall_s: list[float] = field(default_factory=list, repr=False)  # since run() began, per tick
     summary: dict[str, Any] = field(default_factory=dict, repr=False)
 
@@ -251,6 +256,56 @@ def breakdown_lines(b: Breakdown, records: Sequence[Record]) -> list[str]:
         "",
         markdown_table(["part", "us/robot-tick", "share %", "calls/robot-tick", "us/call"], rows),
     ]
+
+
+def run_floor(grid: Grid, n: int, ticks: int, seed: int) -> Floor:
+    """The row's robots (the same start cells and zones) as null nodes: the
+    zone round's messages alone through the same simulator (dirac/sim/null_round.py)."""
+    rows, cols = zones_for(n, grid.height, grid.width)
+    layout = ZoneLayout(grid.height, grid.width, rows, cols, OVERLAP)
+    starts = random_starts(grid, n, np.random.default_rng(seed))
+    return floor(Scenario(grid, layout, starts, [], seed=seed, max_ticks=ticks))
+
+
+def floor_table(records: Sequence[Record]) -> str:
+    headers = ["robots", "ticks", "us/robot-tick", "floor us/robot-tick", "floor share %", "the rest (the roles)",
+               "floor ticks/s", "target", "msg/robot/tick", "floor", "heard/robot/tick", "floor",
+               "floor collisions"]
+    body = []
+    for r in records:
+        f = r.floor
+        if f is None:
+            continue
+        body.append([r.robots, f.ticks, fmt(r.us_per_robot_tick, 0), fmt(f.us_per_robot_tick, 0),
+                     fmt(100 * ratio(f.us_per_robot_tick, r.us_per_robot_tick), 0) if r.us_per_robot_tick else None,
+                     fmt(r.us_per_robot_tick - f.us_per_robot_tick, 0) if r.us_per_robot_tick else None,
+                     fmt(1e6 / (f.us_per_robot_tick * r.robots), 3),
+                     f">= {TARGET_TICKS_PER_S:g}" if r.robots >= 10000 else None,
+                     fmt(r.msgs_per_robot_tick, 2), fmt(f.msgs_per_robot_tick, 2),
+                     fmt(r.heard_per_robot_tick, 2), fmt(f.heard_per_robot_tick, 2), f.collisions])
+    return markdown_table(headers, body)
+
+
+def floor_lines(records: Sequence[Record]) -> list[str]:
+    big = next((r for r in records if r.robots == 10000 and r.floor is not None), None)
+    budget = 1e6 / (TARGET_TICKS_PER_S * 10000)
+    text = ("Each row's robots again (the same start cells and zones, as many ticks), every node a `NullNode` "
+            "(dirac/sim/null_round.py): the zone round of DESIGN §3 and nothing else (tick, agent_state, sealed "
+            "snapshot, state_ack, a wait in place, tick_ack, the super-leader's heartbeat), through the same "
+            "`FleetSim`: the same network, event loop, world, LCM types encoded and decoded. No election, jobs, "
+            "planner or balancing. Its time is what the simulator and the wire cost for the protocol's message "
+            "pattern with the roles' own work taken out: a floor under the row (it omits the rounds' done "
+            "messages, leader namings, summaries and moves: the world's waits are cheaper). `the rest` = the "
+            "row minus the floor: the roles' own work.")
+    out = [text, "", floor_table(records)]
+    if big is not None:
+        f = big.floor
+        out += ["", (f"At 10,000 robots the round's messages alone cost {f.us_per_robot_tick:.0f} us per robot-tick "
+                     f"({1e6 / (f.us_per_robot_tick * big.robots):.2f} ticks/s); the target leaves {budget:.0f}. "
+                     + ("No work on the roles alone reaches it: the simulator's cost per message must come "
+                        "down as well." if f.us_per_robot_tick >= budget else
+                        f"The roles' own work has {budget - f.us_per_robot_tick:.0f} us left."))]
+    return out
 
 
 def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None,
@@ -516,6 +571,8 @@ def report(meta: dict[str, Any], map_path: Path, grid: Grid, records: Sequence[R
         "## Traffic and safety", "", traffic_table(records), "",
         "## Targets (printed, not asserted)", "",
         *[f"- {t}" for t in target_lines(records, after)], "",
+        *(["## The floor: the round's messages alone", "", *floor_lines(records), ""]
+          if any(r.floor for r in records) else []),
         *(["## Where a robot-tick goes", "", *breakdown_lines(breakdown, records), ""] if breakdown else []),
         "## Notes", "",
     ]
@@ -540,7 +597,9 @@ def plot(path: Path, records: Sequence[Record], after: Record | None = None) -> 
         BarPanel("wall time per robot per tick, after the first move (target: <= 1.5x the 100-robot row)",
                  "microseconds", groups, {"us / robot-tick": [r.us_per_robot_tick for r in ok],
                                           "second half of the ticks": [r.us_per_robot_tick_late for r in ok],
-                                          "whole run (start-up included)": [r.us_per_robot_tick_whole for r in ok]},
+                                          "whole run (start-up included)": [r.us_per_robot_tick_whole for r in ok],
+                                          "the round's messages alone (floor)":
+                                              [r.floor.us_per_robot_tick if r.floor else None for r in ok]},
                  [base * TARGET_GROWTH if base else None for _ in ok],
                  "1.5x the 100-robot row" + (" (its runs before\nand after the others)" if after is not None else "")),
         BarPanel("ticks per second after the first move (target: >= 1 at 10,000 robots)", "ticks / s", groups,
@@ -581,6 +640,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                     + ", ".join(f"{n}: {k}" for n, k in REPEAT.items()) + ", others 1)")
     ap.add_argument("--breakdown", type=int, default=BREAKDOWN, metavar="N",
                     help=f"run the N-robot row again with a stopwatch on each part (default {BREAKDOWN}; 0: not)")
+    ap.add_argument("--no-floor", dest="floor", action="store_false",
+                    help="do not run each row's robots again as null nodes (the round's messages alone)")
     ap.add_argument("--map", type=Path, help=f"the map (default: {MAP_NAME} under <data>/mapf/lorr)")
     ap.add_argument("--no-huge-arenas", action="store_true",
                     help="keep Python's object arenas and glibc's malloc on 4 KiB pages (dirac/sim/arenas.py), "
@@ -634,6 +695,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                        f"{jobs_for(n, ticks)} jobs, {ticks} ticks" + (f", {reps} runs" if reps > 1 else ""))
         rec = repeated([run_one(grid, n, ticks, args.seed, cut) for _ in range(reps)])
         records.append(rec)
+        if args.floor and rec.ticks:
+            try:
+                rec.floor = run_floor(grid, n, rec.ticks, args.seed)
+            except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
+                warn(f"{n} robots: the floor run failed: {report_exception(exc)}")
         if rec.status == "error":
             progress.done(f"ERROR {rec.error}")
         else:
@@ -641,7 +707,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                           f"{fmt(rec.ticks_per_s, 3)} ticks/s, {fmt(rec.us_per_robot_tick, 0)} us/robot-tick, "
                           f"{fmt(rec.msgs_per_robot_tick, 2)} msg/robot/tick, {rec.collisions} collisions, "
                           f"digest {(rec.digest or '–')[:16]}"
-                          + (f" UNSAFE {rec.violations}" if rec.violations else ""))
+                          + (f" UNSAFE {rec.violations}" if rec.violations else "")
+                          + (f"; floor (the round's messages alone) {rec.floor.us_per_robot_tick:.0f} us/robot-tick"
+                             if rec.floor else ""))
         if rec.shortcuts:
             print(f"    simulator shortcuts: {rec.shortcuts}", file=sys.stderr, flush=True)
     after = None
