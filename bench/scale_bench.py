@@ -603,7 +603,9 @@ def plot(path: Path, records: Sequence[Record], after: Record | None = None) -> 
                  [base * TARGET_GROWTH if base else None for _ in ok],
                  "1.5x the 100-robot row" + (" (its runs before\nand after the others)" if after is not None else "")),
         BarPanel("ticks per second after the first move (target: >= 1 at 10,000 robots)", "ticks / s", groups,
-                 {"ticks/s": [r.ticks_per_s for r in ok]},
+                 {"ticks/s": [r.ticks_per_s for r in ok],
+                  "the round's messages alone (floor)":
+                      [1e6 / (r.floor.us_per_robot_tick * r.robots) if r.floor else None for r in ok]},
                  [TARGET_TICKS_PER_S if r.robots >= 10000 else None for r in ok], "target", log=True),
         BarPanel("messages per robot per tick (target: constant)", "publications / robot / tick", groups,
                  {"after the first move": [r.msgs_per_robot_tick for r in ok],
