@@ -92,3 +92,8 @@ def test_the_floor_counts_the_rounds_messages_per_robot_and_tick() -> None:
     assert f.msgs_per_robot_tick == pytest.approx(per_round + (2 * len(members_of(LAYOUT, STARTS)) + 1) / 20,
                                                   rel=0.02)
     assert f.us_per_robot_tick > 0
+
+
+def test_a_floor_with_no_robot_is_an_error_not_a_figure() -> None:
+    with pytest.raises(RuntimeError, match="never moved"):
+        floor(Scenario(GRID, LAYOUT, [], [], max_ticks=3))

@@ -194,6 +194,7 @@ class NullFleet(FleetSim):
 
     def __init__(self, sc: Scenario, heartbeat_ms: float = 100.0) -> None:
         self.plan, self.heartbeat_ms = leads_of(sc.layout, sc.starts), heartbeat_ms
+        self.first_move: tuple[float, float, int, int] | None = None  # (wall, CPU, sends, copies) at tick 0
         super().__init__(sc)
 
     def _spawn(self, r: int) -> None:
@@ -207,6 +208,12 @@ class NullFleet(FleetSim):
     def _control(self, outputs) -> None:
         super()._control(outputs)
         self._ctl_done = False  # (no jobs: not a reason to stop)
+
+    def _advance(self, tick: int) -> None:
+        if self.first_move is None:
+            stats = self.net.stats
+            self.first_move = (time.perf_counter(), time.process_time(), stats.messages, stats.deliveries)
+        super()._advance(tick)
 
     def _result(self, wall: float):  # type: ignore[override]
         return wall
@@ -229,27 +236,12 @@ def floor(sc: Scenario) -> Floor:
     """Run ``sc``'s robots (its jobs and faults unused) as null nodes to ``sc.max_ticks``."""
     sim = NullFleet(Scenario(sc.grid, sc.layout, sc.starts, [], seed=sc.seed, max_ticks=sc.max_ticks,
                              step_ms=sc.step_ms))
-    sent0 = heard0 = 0
-    first: list[float] = []
-
-    def mark() -> None:
-        nonlocal sent0, heard0
-        sent0, heard0 = sim.net.stats.messages, sim.net.stats.deliveries
-        first.extend((time.perf_counter(), time.process_time()))
-
-    advance = sim._advance
-
-    def advance_marked(tick: int) -> None:
-        if not first:
-            mark()
-        advance(tick)
-
-    sim._advance = advance_marked  # type: ignore[method-assign]
     sim.run()
     wall, cpu = time.perf_counter(), time.process_time()
-    ticks = max(1, sim.max_tick)  # (ticks after the first move, tick 0)
-    k = ticks * sim.n
-    return Floor(sim.n, ticks, (wall - first[0]) / k * 1e6, (cpu - first[1]) / k * 1e6,
-                 (sim.net.stats.messages - sent0) / k, (sim.net.stats.deliveries - heard0) / k,
-                 sim.world.collisions())
-
+    if sim.first_move is None:
+        raise RuntimeError("the null round never moved (no robot, or no zone)")
+    wall0, cpu0, sent0, heard0 = sim.first_move
+    k = max(1, sim.max_tick) * sim.n  # (the ticks after the first move, tick 0)
+    stats = sim.net.stats
+    return Floor(sim.n, max(1, sim.max_tick), (wall - wall0) / k * 1e6, (cpu - cpu0) / k * 1e6,
+                 (stats.messages - sent0) / k, (stats.deliveries - heard0) / k, sim.world.collisions())
