@@ -21,7 +21,7 @@ the ticks after the first move. The messages per robot per tick are counted
 the same way (after the first move) and, for reference, over the whole run
 as the result's summary counts them.
 
-    .venv/bin/python bench/scale_bench.py            # ~3 min (the 10,000-robot row ~2 min)
+    .venv/bin/python bench/scale_bench.py            # ~4 min (the 10,000-robot row ~2 min, its floor ~40 s)
     .venv/bin/python bench/scale_bench.py --quick    # 30 / 10 / 5 ticks
     .venv/bin/python bench/scale_bench.py --robots 100,1000 --ticks 20 --repeat 1 --breakdown 0
 
