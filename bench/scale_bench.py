@@ -258,12 +258,17 @@ def breakdown_lines(b: Breakdown, records: Sequence[Record]) -> list[str]:
     ]
 
 
+def fleet_of(grid: Grid, n: int, seed: int) -> tuple[ZoneLayout, np.random.Generator, list[int]]:
+    """A row's zones, its generator (the jobs are drawn from it next) and its robots' start cells."""
+    rows, cols = zones_for(n, grid.height, grid.width)
+    rng = np.random.default_rng(seed)
+    return ZoneLayout(grid.height, grid.width, rows, cols, OVERLAP), rng, random_starts(grid, n, rng)
+
+
 def run_floor(grid: Grid, n: int, ticks: int, seed: int) -> Floor:
     """The row's robots (the same start cells and zones) as null nodes: the
     zone round's messages alone through the same simulator (dirac/sim/null_round.py)."""
-    rows, cols = zones_for(n, grid.height, grid.width)
-    layout = ZoneLayout(grid.height, grid.width, rows, cols, OVERLAP)
-    starts = random_starts(grid, n, np.random.default_rng(seed))
+    layout, _, starts = fleet_of(grid, n, seed)
     return floor(Scenario(grid, layout, starts, [], seed=seed, max_ticks=ticks))
 
 
@@ -310,13 +315,10 @@ def floor_lines(records: Sequence[Record]) -> list[str]:
 
 def run_one(grid: Grid, n: int, ticks: int, seed: int, cut: str | None,
             on_tick: Callable[[TimedSim], None] | None = None) -> Record:
-    rows, cols = zones_for(n, grid.height, grid.width)
-    layout = ZoneLayout(grid.height, grid.width, rows, cols, OVERLAP)
-    rng = np.random.default_rng(seed)
-    starts = random_starts(grid, n, rng)
+    layout, rng, starts = fleet_of(grid, n, seed)
     owners = np.bincount([layout.owner(c) for c in starts], minlength=len(layout))
     j = jobs_for(n, ticks)
-    rec = Record(n, f"{rows}x{cols}", len(layout), n / len(layout), int(owners.max()), j, ticks, cut)
+    rec = Record(n, f"{layout.rows}x{layout.cols}", len(layout), n / len(layout), int(owners.max()), j, ticks, cut)
     try:
         sc0 = Scenario(grid, layout, starts, [], seed=seed, balance=True, max_ticks=ticks)
         jobs = random_jobs(grid, layout, j, rng, spread="uniform", window_ms=ticks * sc0.step_ms)

@@ -54,7 +54,7 @@ class Lead:
     open_at: float = 0.0  # when the next tick goes out (INF: a round is running)
     opened_at: float = 0.0
     states: dict[int, m.agent_state_t] = field(default_factory=dict)
-    state_acks: set[int] = field(default_factory=set)
+    state_acks: set[int] = field(default_factory=set)  # (kept, not read: a real leader's re-sends read them)
     tick_acks: set[int] = field(default_factory=set)
     digest: bytes = b""
 
@@ -241,7 +241,8 @@ def floor(sc: Scenario) -> Floor:
     if sim.first_move is None:
         raise RuntimeError("the null round never moved (no robot, or no zone)")
     wall0, cpu0, sent0, heard0 = sim.first_move
-    k = max(1, sim.max_tick) * sim.n  # (the ticks after the first move, tick 0)
+    ticks = max(1, sim.max_tick)  # (the ticks after the first move, tick 0)
+    k = ticks * sim.n
     stats = sim.net.stats
-    return Floor(sim.n, max(1, sim.max_tick), (wall - wall0) / k * 1e6, (cpu - cpu0) / k * 1e6,
+    return Floor(sim.n, ticks, (wall - wall0) / k * 1e6, (cpu - cpu0) / k * 1e6,
                  (stats.messages - sent0) / k, (stats.deliveries - heard0) / k, sim.world.collisions())
