@@ -299,3 +299,32 @@ def plans(draw):
 @given(plans())
 def test_round_trip_any_plan(plan):
     assert parse_faults(str(plan)) == plan
+
+
+# ------------------------------------------------------------ against a fleet
+@pytest.mark.parametrize("spec, words", [
+    ("crash=robot10@5", "no robot10 in this fleet (robot0..robot9)"),
+    ("restart=robot12@5", "no robot12"),
+    ("partition=robot1+robot99@3-5", "no robot99"),
+    ("partition=zone9@3-5", "no zone9 in this fleet (zone0..zone8)"),
+    ("partition=leader=zone9@3-5", "no zone9"),
+    ("crash-leader=zone11@3", "no zone11"),
+    ("crash-random=11@4", "11 robots to crash, the fleet has 10"),
+])
+def test_an_event_naming_what_the_fleet_lacks_is_refused(spec, words):
+    plan = parse_faults(spec)
+    with pytest.raises(FaultSpecError) as err:
+        plan.check_fleet(10, 9)
+    assert words in str(err.value) and str(plan.events[0]) in str(err.value)
+
+
+def test_the_last_robot_and_zone_are_in_the_fleet():
+    parse_faults("crash=robot9@5,restart=robot9@8,partition=robot0+robot9@3-5,"
+                 "partition=leader=zone8@6-7,crash-leader=zone8@2,crash-random=10@4,restart@9").check_fleet(10, 9)
+    parse_faults("loss=0.1,crash-super@3,lossburst=0.5@1-2").check_fleet(1, 0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**63 - 1), n_robots=st.integers(1, 50), n_zones=st.integers(1, 16))
+def test_random_faults_fit_their_fleet(seed, n_robots, n_zones):
+    random_faults(np.random.default_rng(seed), n_robots, n_zones, 150).check_fleet(n_robots, n_zones)

@@ -298,6 +298,24 @@ def test_a_bad_spec_on_the_command_line_exits_2(capsys) -> None:
     assert "crash=robotX@10" in err and "robot<N>" in err
 
 
+def test_a_scenario_whose_faults_name_a_robot_it_lacks_is_refused() -> None:
+    with pytest.raises(FaultSpecError, match="no robot5 in this fleet"):
+        scenario(5, faults=parse_faults("crash=robot5@10"))
+    with pytest.raises(ValueError, match="max_ticks must be >= 0"):
+        scenario(5, max_ticks=-1)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--faults", "partition=zone9@3-5"], "no zone9 in this fleet (zone0..zone8)"),
+    (["--faults", "crash=robot3@10"], "no robot3 in this fleet (robot0..robot2)"),
+    (["--max-ticks", "-1"], "--max-ticks must be at least 0"),
+    (["--jobs", "-5"], "--jobs must be at least 0"),
+])
+def test_bad_fleet_input_on_the_command_line_exits_2(capsys, argv, words) -> None:
+    assert main(["sim", "--agents", "3", "--jobs", "3", *argv, "--json"]) == 2
+    assert words in capsys.readouterr().err
+
+
 # ------------------------------------------------------------ the command line
 SIM_ARGS = ["sim", "--agents", "4", "--jobs", "4", "--seed", "2", "--max-ticks", "300"]
 

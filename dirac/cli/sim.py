@@ -63,6 +63,10 @@ def scenario(args: argparse.Namespace, seed: int, faults: FaultPlan | None = Non
     layout = ZoneLayout(grid.height, grid.width, rows, cols, args.overlap)
     if args.agents < 1:
         raise ValueError("--agents must be at least 1")
+    if args.jobs < 0:
+        raise ValueError("--jobs must be at least 0")
+    if args.max_ticks < 0:
+        raise ValueError("--max-ticks must be at least 0")
     rng = np.random.default_rng(seed)
     starts = random_starts(grid, args.agents, rng)
     jobs = read_jobs(args.jobs_file, grid) if args.jobs_file else \

@@ -167,6 +167,25 @@ class FaultPlan:
         items.extend(str(e) for e in self.events)
         return ",".join(items) if items else "none"
 
+    def check_fleet(self, n_robots: int, n_zones: int) -> None:
+        """Every robot and zone an event names exists (robots 0..n_robots-1,
+        zones 0..n_zones-1), and crash-random asks for no more robots than
+        there are: a typo would otherwise give a run without the fault."""
+        for e in self.events:
+            item = str(e)
+            if e.kind == "crash-random" and e.value is not None and e.value > n_robots:
+                raise FaultSpecError(item, f"{int(e.value)} robots to crash, the fleet has {n_robots}")
+            for name in _named(e.target):
+                kind, limit = ("robot", n_robots) if name.startswith("robot") else ("zone", n_zones)
+                if int(name.removeprefix(kind)) >= limit:
+                    last = f"{kind}0..{kind}{limit - 1}" if limit else f"no {kind}s"
+                    raise FaultSpecError(item, f"no {name} in this fleet ({last})")
+
+
+def _named(target: str | None) -> list[str]:
+    """The robots and zones a target names: "robot3+robot5", "zone4", "leader=zone4"."""
+    return [] if target is None else target.removeprefix("leader=").split("+")
+
 
 def parse_faults(spec: str) -> FaultPlan:
     """Parse a ``--faults`` SPEC (see the module docstring); raises FaultSpecError."""

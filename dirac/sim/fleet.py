@@ -79,6 +79,11 @@ class Scenario:
     planner: PlannerConfig = field(default_factory=PlannerConfig.lifelong)
     share: bool = True
 
+    def __post_init__(self) -> None:
+        if self.max_ticks < 0:
+            raise ValueError(f"max_ticks must be >= 0, got {self.max_ticks}")
+        self.faults.check_fleet(len(self.starts), len(self.layout))
+
 
 def follow_timeout_ms(cfg: ProtocolConfig, step_ms: float) -> float:
     """How long the world lets a robot wait for its cell's occupant to move
