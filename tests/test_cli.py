@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -109,3 +110,22 @@ def test_console_script_runs() -> None:
     exe = Path(sys.executable).with_name("dirac")
     proc = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "mapf" in proc.stdout and "lifelong" in proc.stdout
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--port", "99999"], "--port must be 0..65535"),
+    (["--port", "-1"], "--port must be 0..65535"),
+    (["--step-ms", "0"], "--step-ms must be > 0"),
+])
+def test_viz_bad_input_is_a_clear_error(capsys, tmp_path, argv, words) -> None:
+    assert main(["viz", "--replay", str(tmp_path / "none.log"), *argv]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_viz_on_a_port_taken_is_a_clear_error(capsys, tmp_path) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["viz", "--replay", str(tmp_path / "none.log"), "--port", str(port)]) == 2
+    assert f"cannot serve on 127.0.0.1:{port}" in capsys.readouterr().err

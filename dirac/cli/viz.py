@@ -38,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
     from ..viz.server import Live, Replay, Viewer, listen_lcm, serve_forever
 
     say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port must be 0..65535 (0: any free one), got {args.port}")
+    if not args.step_ms > 0:
+        raise ValueError(f"--step-ms must be > 0, got {args.step_ms}")
     if args.replay:
         try:
             log = read_log(args.replay)
@@ -65,11 +69,18 @@ def run(args: argparse.Namespace) -> int:
         say(f"dirac viz: listening on {url}")
     viewer = Viewer(scene, source, say)
 
+    serving = []
+
     def ready(port: int) -> None:
+        serving.append(port)
         print(f"dirac viz: serving http://127.0.0.1:{port}/", flush=True)
 
     try:
         asyncio.run(serve_forever(viewer, args.port, ready))
+    except OSError as e:
+        if serving:
+            raise
+        raise ValueError(f"cannot serve on 127.0.0.1:{args.port}: {e.strerror or e} (--port 0: any free one)") from None
     finally:
         if isinstance(source, Live):
             source.stop.set()
