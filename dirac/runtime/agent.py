@@ -27,7 +27,7 @@ from ..transport import dds_url, lcm_url as default_lcm_url, open_transport
 from ..world.distance import Distances
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
-from .scenario import load_spec
+from .scenario import SpecError, load_spec
 from .store import StateDir, dump
 
 
@@ -64,8 +64,12 @@ def build_node(args, spec, cell: int, stable: dict, incarnation: int, now: float
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
-    spec = load_spec(args.config, map_override=args.map, zones=args.zones, overlap=args.overlap)
+    p = parser()
+    args = p.parse_args(argv)
+    try:
+        spec = load_spec(args.config, map_override=args.map, zones=args.zones, overlap=args.overlap)
+    except SpecError as e:
+        p.error(f"--config {e}")
     if not 0 <= args.id < spec.roster:
         raise SystemExit(f"dirac-agent: --id {args.id} is not in the roster 0..{spec.roster - 1}")
     run_dir = Path(args.run_dir)

@@ -21,7 +21,7 @@ from ..sim.fleet import random_starts
 from ..transport import open_transport
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
-from .scenario import Spec, load_spec
+from .scenario import Spec, SpecError, load_spec
 from .store import dump
 from .agent import bus_url
 
@@ -72,7 +72,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--go-timeout", type=float, default=300.0)
     p.add_argument("--linger-s", type=float, default=0.0, help="keep answering this long after the last job")
     args = p.parse_args(argv)
-    spec = load_spec(args.scenario) if args.scenario else seeded_spec(args)
+    try:
+        spec = load_spec(args.scenario) if args.scenario else seeded_spec(args)
+    except SpecError as e:
+        p.error(f"--scenario {e}")
+    except (OSError, ValueError) as e:  # (the seeded stream's map, zones or jobs file)
+        p.error(str(e))
     run_dir = Path(args.run_dir)
     ctl = JobController(spec.grid, spec.jobs, step_ms=spec.step_ms, layout=spec.layout, **spec.controller)
     bus = open_transport(bus_url(args.transport, args.lcm_url))

@@ -27,7 +27,7 @@ from ..transport import lcm_url, open_transport
 from ..transport.split import Split
 from .clock import Clock, mark_ready, wait_go
 from .loop import Runtime
-from .scenario import load_spec
+from .scenario import SpecError, load_spec
 from .store import dump
 
 FB = m.hal_feedback_t
@@ -159,7 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--watch-url", help="the fleet's bus when it is not the world's (e.g. dds://?domain=0)")
     p.add_argument("--go-timeout", type=float, default=300.0)
     args = p.parse_args(argv)
-    spec = load_spec(args.scenario, map_override=args.map)
+    try:
+        spec = load_spec(args.scenario, map_override=args.map)
+    except SpecError as e:
+        p.error(f"--scenario {e}")
     run_dir = Path(args.run_dir)
     world = World(spec.grid, dict(enumerate(spec.starts)), step_ms=spec.step_ms,
                   follow_timeout_ms=follow_timeout_ms(spec.protocol_config(), spec.step_ms))
