@@ -29,7 +29,7 @@ POSITION_ONLY = (mav.POSITION_TARGET_TYPEMASK_VX_IGNORE | mav.POSITION_TARGET_TY
                  | mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE | mav.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
 TICK_MOD = 1 << 32
 GCS_SYSID = 255
-LOOPBACK = re.compile(r"(udpin|udpout|udp|tcp|tcpin):(127\.0\.0\.1|localhost):\d+")
+LOOPBACK = re.compile(r"(udpin|udpout|udp|tcp|tcpin):(127\.0\.0\.1|localhost):(\d+)")
 
 
 class MavlinkError(OSError):
@@ -38,7 +38,10 @@ class MavlinkError(OSError):
 
 def check_url(url: str) -> str:
     """Loopback UDP/TCP or a serial device only: no other address is a target."""
-    if LOOPBACK.fullmatch(url) or url.startswith("/dev/"):
+    m = LOOPBACK.fullmatch(url)
+    if m and not 0 < int(m.group(3)) <= 65535:
+        raise MavlinkError(f"MAVLink URL {url!r}: port {m.group(3)} is not in 1..65535")
+    if m or url.startswith("/dev/"):
         return url
     raise MavlinkError(f"MAVLink URL {url!r}: only udpin/udpout/tcp on 127.0.0.1, or a serial /dev/... here")
 

@@ -211,6 +211,9 @@ def test_urls_and_keys():
         open_hal(1, "mavlink:udpout:10.0.0.1:14550", frame=FRAME)
     with pytest.raises(HalError):
         open_hal(1, "mavlink:udpout:127.0.0.1:14550")  # no frame
+    for port in ("99999", "0"):
+        with pytest.raises(MavlinkError, match=f"port {port} is not in 1..65535"):
+            open_hal(1, f"mavlink:udpout:127.0.0.1:{port}", frame=FRAME)
     assert load_key("ab" * 32) == bytes([0xAB] * 32)
     with pytest.raises(MavlinkError):
         load_key(b"short")

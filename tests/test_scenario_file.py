@@ -2,7 +2,8 @@
 load_spec reads back the same, from JSON or TOML; a file that is missing, not
 JSON, incomplete, with an unknown key, or with robots off the map, on an
 obstacle or on one cell is refused by name, and the robot processes
-(dirac-agent, dirac-world, dirac-jobs) exit 2 with that message, not a traceback."""
+(dirac-agent, dirac-world, dirac-jobs) exit 2 with that message, not a
+traceback; so does an agent whose HAL cannot be opened."""
 
 from __future__ import annotations
 
@@ -78,3 +79,19 @@ def test_a_robot_process_with_a_bad_scenario_exits_2(tmp_path, capsys, main, opt
         main(argv)
     assert exit_.value.code == 2
     assert f"error: {option} {path}: starts: cell(s) [{FREE[0]}] hold two robots" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("hal, words", [
+    ("bogus:1", "unknown HAL 'bogus:1'"),
+    ("mavlink:udpout:10.0.0.1:14550", "only udpin/udpout/tcp on 127.0.0.1"),
+    ("mavlink:udpout:127.0.0.1:99999", "port 99999 is not in 1..65535"),
+])
+def test_an_agent_with_a_bad_hal_exits_2(tmp_path, capsys, hal, words) -> None:
+    """(After its scenario: the HAL is opened with the scenario's frame.)"""
+    argv = ["--id", "0", "--config", write(tmp_path, spec_dict()), "--lcm-url", "memq://",
+            "--run-dir", str(tmp_path), "--state-dir", str(tmp_path / "state"), "--hal", hal]
+    with pytest.raises(SystemExit) as exit_:
+        agent.main(argv)
+    assert exit_.value.code == 2
+    assert f"error: --hal {hal}: " in (err := capsys.readouterr().err) and words in err
+    assert not (tmp_path / "state").exists()  # no restart counted: the next start is the first

@@ -71,14 +71,19 @@ def main(argv: list[str] | None = None) -> int:
     except SpecError as e:
         p.error(f"--config {e}")
     if not 0 <= args.id < spec.roster:
-        raise SystemExit(f"dirac-agent: --id {args.id} is not in the roster 0..{spec.roster - 1}")
+        p.error(f"--id {args.id} is not in the roster 0..{spec.roster - 1}")
     run_dir = Path(args.run_dir)
-    store = StateDir(args.state_dir or run_dir / "state" / f"robot-{args.id}", fsync=not args.no_fsync)
-    stable, incarnation = store.load(), store.bump()
     url = bus_url(args.transport, args.lcm_url)
     hal_spec = args.hal if ":" in args.hal or args.hal != "sim" else f"sim:{bus_url('lcm', args.lcm_url)}"
-    hal = open_hal(args.id, hal_spec, **hal_options(hal_spec, spec))
+    try:
+        hal = open_hal(args.id, hal_spec, **hal_options(hal_spec, spec))
+    except OSError as e:  # (HalError, MavlinkError, a CAN interface that is not there)
+        p.error(f"--hal {args.hal}: {e}")
     bus = open_transport(url)
+    # the restart count goes up only once the robot can start: a start refused
+    # for a bad HAL is no restart (the next start is still the first)
+    store = StateDir(args.state_dir or run_dir / "state" / f"robot-{args.id}", fsync=not args.no_fsync)
+    stable, incarnation = store.load(), store.bump()
     hal.wait_pose(60.0)
     # a first start is built before the epoch, as of time 0 (as the simulator does);
     # a restart joins a running fleet, built at its real time
