@@ -19,6 +19,10 @@ class FreeBody(Hal):
         super().__init__(robot, "free")
         if speed <= 0:
             raise ValueError(f"speed must be positive, got {speed}")
+        n = frame.width * frame.height
+        if not 0 <= cell < n or (free is not None and not free[cell]):
+            raise ValueError(f"start cell {cell} is {'an obstacle' if 0 <= cell < n else 'off the map'} "
+                             f"({frame.height}x{frame.width} cells)")
         self.cell, self.frame, self.free, self.speed = cell, frame, free, speed
         self.move: tuple[int, int, float, float] | None = None  # (tick, to, start, end)
         self.results: list[MoveResult] = []

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from hal.frame import CellFrame
-from hal.mavlink_link import load_key
+from hal.mavlink_link import check_url, load_key
 
 from .body import FreeBody
 from .robot_faults import FaultPlan
@@ -66,16 +66,20 @@ def make_body(args, frame: CellFrame, free, start):
     if args.world:
         from hal.sim import SimHal
 
+        if args.world.startswith("memq://"):  # (LCM's in-process bus: no world server can be on it)
+            raise ValueError(f"--world {args.world}: memq:// is this process's own bus; the world server's is "
+                             "another process's (tcpq://127.0.0.1:PORT, or udpm:// inside a private namespace)")
+
         body = SimHal(args.id, "sim", url=args.world)
         body.wait_pose(60.0)
         return body
     cell = args.cell if args.cell is not None else start
     if cell is None:
-        raise SystemExit("dirac-robot-emulator: a free body needs --cell or a scenario start")
+        raise ValueError("a free body needs --cell or a scenario start")
     return FreeBody(args.id, cell, frame, free, args.speed)
 
 
-def make_robot(args, body, frame: CellFrame, faults: FaultPlan):
+def make_robot(args, body, frame: CellFrame, faults: FaultPlan, key: bytes | None = None):
     if args.can:
         from hal.can_frames import open_bus
 
@@ -84,7 +88,8 @@ def make_robot(args, body, frame: CellFrame, faults: FaultPlan):
         return CanRobot(args.id, open_bus(args.can, args.id, "robot"), body, frame, faults)
     from .mavlink_rover import MavlinkRover
 
-    return MavlinkRover(args.id, args.mavlink, body, frame, key=load_key(key_file=args.key_file), faults=faults)
+    return MavlinkRover(args.id, args.mavlink, body, frame,
+                        key=key if key is not None else load_key(key_file=args.key_file), faults=faults)
 
 
 def _fd(get) -> int | None:
@@ -112,11 +117,18 @@ def report(robot, faults: FaultPlan) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
-    faults = FaultPlan.parse(args.fault)
-    frame, free, start = scene(args)
-    body = make_body(args, frame, free, start)
-    robot = make_robot(args, body, frame, faults)
+    p = parser()
+    args = p.parse_args(argv)
+    try:  # everything a typo can break, before the wait for the world's pose
+        faults = FaultPlan.parse(args.fault)
+        frame, free, start = scene(args)
+        key = load_key(key_file=args.key_file) if args.mavlink else None
+        if args.mavlink:
+            check_url(args.mavlink)
+        body = make_body(args, frame, free, start)
+        robot = make_robot(args, body, frame, faults, key)
+    except (OSError, ValueError) as e:  # (SpecError, HalError, MavlinkError, a fault spec, no pose in time)
+        p.error(str(e))
     stopping = []
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
     signal.signal(signal.SIGINT, lambda *_: stopping.append(1))

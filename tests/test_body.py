@@ -1,5 +1,7 @@
 """sim_backend.body.FreeBody: a kinematic robot at a set speed."""
 
+import pytest
+
 from hal.frame import CellFrame
 from sim_backend.body import FreeBody
 
@@ -30,3 +32,12 @@ def test_wait_refusals_and_busy():
     b2 = FreeBody(2, 6, F, free)
     b2.command(0, 7, 0.0)  # an obstacle
     assert b2.poll(0.0)[0].reason.startswith("refused")
+
+
+def test_a_start_off_the_map_or_on_an_obstacle_is_refused():
+    free = [True] * 16
+    free[7] = False
+    with pytest.raises(ValueError, match="start cell 16 is off the map"):
+        FreeBody(1, 16, F)
+    with pytest.raises(ValueError, match="start cell 7 is an obstacle"):
+        FreeBody(1, 7, F, free)

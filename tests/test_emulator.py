@@ -32,8 +32,17 @@ def test_runs_and_reports(tmp_path):
                    "stalled": False}
 
 
-def test_bad_fault_and_no_start(tmp_path):
-    with pytest.raises(ValueError):
-        main(["--id", "2", "--can", "virtual:x", "--cell", "5", "--fault", "melt:1", "--time-limit", "0"])
-    with pytest.raises(SystemExit, match="--cell"):
-        main(["--id", "2", "--can", "virtual:x", "--time-limit", "0"])
+@pytest.mark.parametrize("argv, words", [
+    (["--can", "virtual:x", "--cell", "5", "--fault", "melt:1"], "bad fault 'melt:1'"),
+    (["--can", "virtual:x"], "a free body needs --cell or a scenario start"),
+    (["--can", "virtual:x", "--cell", "900"], "start cell 900 is off the map (30x30 cells)"),
+    (["--can", "virtual:x", "--cell", "5", "--config", "/nonexistent.json"], "/nonexistent.json: No such file"),
+    # refused at once, not after a minute waiting for a world that cannot answer
+    (["--mavlink", "bogus", "--world", "tcpq://127.0.0.1:1"], "MAVLink URL 'bogus': only udpin/udpout/tcp"),
+    (["--mavlink", "udpin:127.0.0.1:14999", "--world", "memq://"], "memq:// is this process's own bus"),
+])
+def test_bad_input_exits_2_before_any_wait(capsys, argv, words):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--id", "2", *argv, "--time-limit", "0"])
+    assert exit_.value.code == 2
+    assert words in capsys.readouterr().err
