@@ -110,4 +110,8 @@ def open_bus(spec: str, robot: int | None = None, side: str = "host") -> can.Bus
     try:
         return can.Bus(**cfg)
     except OSError as e:
-        raise OSError(f"CAN bus {spec!r}: {e}") from e
+        hint = ""
+        if cfg["interface"] == "socketcan":  # (EAFNOSUPPORT: no CAN in the kernel; ENODEV: no such interface)
+            hint = (" (SocketCAN needs the kernel's can modules and the interface up: `ip link show "
+                    f"{cfg.get('channel')}`; without them use virtual:NAME, or udp_multicast:GROUP in a namespace)")
+        raise OSError(f"CAN bus {spec!r}: {e}{hint}") from e

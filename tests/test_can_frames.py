@@ -53,3 +53,10 @@ def test_bus_strings():
     for bad in ("canX", "virtual:", "udp_multicast:10.0.0.1", "udp_multicast:ff02::1", "pcan:1"):
         with pytest.raises(cf.CanSpecError):
             cf.bus_config(bad)
+
+
+def test_a_socketcan_interface_that_is_not_there_says_what_to_check():
+    # (no CAN in the kernel: EAFNOSUPPORT; no such interface: ENODEV; either way the same advice)
+    with pytest.raises(OSError) as err:
+        cf.open_bus("socketcan:dirac-none0")
+    assert "CAN bus 'socketcan:dirac-none0'" in str(err.value) and "ip link show dirac-none0" in str(err.value)
