@@ -206,6 +206,22 @@ def test_a_move_is_on_disk_before_it_is_acked_and_a_restart_resumes_from_it():
     assert a.on_move_done(0, mv.cell, True, 4.0) == []  # a repeated report: nothing written or sent
 
 
+def test_a_restarted_robot_still_bounds_its_zones_clocks():
+    """Where its zones' clocks were, and when, is on disk: named leader after
+    a restart, it starts past every round the zone can have run meanwhile,
+    not at its own next round (10,000-sweep seed 26314: round 51 run twice)."""
+    a = agent(cell=9)
+    (st,) = pub(a.on_tick(tick(50), 0.0), "DB_UPDATE")
+    sn = snapshot_of([st], 50)
+    (mv,) = [o for o in a.on_snapshot(sn, 10.0) if isinstance(o, Move)]
+    disk = a.on_move_done(50, mv.cell, True, 80.0)[0].value
+    assert a.seen.bound(0, 4000.0) == 50 + 40 + 1
+    back = Agent(1, mv.cell, GRID, LAYOUT, CFG, PLANNER, COST, {}, incarnation=1, disk=disk)
+    assert back.seen.bound(0, 4000.0) == -1  # heard nothing since it started...
+    assert back.seen_before.bound(0, 4000.0) == a.seen.bound(0, 4000.0)  # ... but knows where the zone was
+    assert back.committed == 50 and back._kept() == a.seen.kept()  # and the next disk keeps it
+
+
 def test_a_restarted_robot_asks_again_until_its_zone_answers():
     a = agent(incarnation=1)
     assert len(pub(a.start(0.0), "JOIN")) == 1

@@ -50,7 +50,7 @@ QUIET_MS = 10_000.0
 WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count() or 1))))
 
 # seed -> what fails, on the protocol as of the commit that wrote this list
-# (3 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
+# (4 of 500 seeds; regenerate with ``python tests/test_fleet_sweep.py``).
 # Slow, not stuck, none violates an invariant: given 1000 rounds each finishes,
 # at the round in the comment. Jobs now enter their zones at round 5 (a release
 # round, so that timing cannot change when), and a robot waits for every
@@ -96,11 +96,17 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # in the middle of the recovery that made it (sweep seed 2037: a job held
 # only by the controller after its zone's holders crashed, the run ended
 # 1.4 s after the restarts by a skip of 230 round numbers): 3 seeds (every
-# other seed above finishes; 127 now).
+# other seed above finishes; 127 now). A robot's bound on its zones' clocks
+# is on its disk: restarted and named with no floor, it starts past all its
+# zone can have run while it was down if no re-announcement brings a floor
+# (sweep seed 26314); after a long outage that skips many round numbers and
+# costs rounds: 397 (robot 1 down 21 s, its zone 8 restarted at round 275)
+# and 478 are slower.
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
-    127: 'unfinished: 2/3 jobs done in 151 rounds (to round 189)',  # done at round 190 (154 rounds run)
-    478: 'unfinished: 1/3 jobs done in 151 rounds (to round 181)',  # done at round 262 (228 rounds run)
+    127: 'unfinished: 2/3 jobs done in 151 rounds (to round 189)',  # done at round 192 (154 rounds run)
+    397: 'unfinished: 2/3 jobs done in 151 rounds (to round 355)',  # done at round 542 (338 rounds run)
+    478: 'unfinished: 1/3 jobs done in 151 rounds (to round 188)',  # done at round 217 (180 rounds run)
     493: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 151 (152 rounds run)
 }
 
@@ -247,8 +253,12 @@ def test_known_failure(seed: int) -> None:
 
 # seeds past the first SEEDS that a 10,000-seed sweep (bench/sweep_bench.py)
 # found failing, kept here once fixed: 5151, round 91 of zone 0 run twice by
-# a leader that a super-leader cut off had named (superleader._renew)
-FOUND_BY_THE_LONG_SWEEP = [5151]
+# a leader that a super-leader cut off had named (superleader._renew); 26314
+# (seeds 20000-29999), round 51 of zone 5 run twice by a robot restarted and
+# named its leader, which knew nothing of the rounds run while it was down,
+# and 21203, stuck after a crash-leader, crash-super and robot crash, both
+# fixed by a robot's bound on its zones' clocks kept on its disk (rounds_seen.py)
+FOUND_BY_THE_LONG_SWEEP = [5151, 21203, 26314]
 
 
 @pytest.mark.parametrize("seed", FOUND_BY_THE_LONG_SWEEP)

@@ -93,6 +93,27 @@ def test_named_with_no_floor_and_knowing_nothing_it_waits_for_a_re_announcement(
     assert ldr.phase != RECOVER and ldr.tick >= 30
 
 
+def test_named_with_no_floor_knowing_the_zone_only_from_before_a_restart():
+    """Restarted, its disk says the zone was at round 50 at t = 8600 ms: with
+    no floor from a re-announcement, it starts past all the zone can have run
+    since (sweep seed 26314: the super-leader was itself, knew no more, and
+    round 51 was run twice); a re-announcement's floor, fresher, wins."""
+    from dirac.protocol.leader import RECOVER
+    term = (3 << 24) | 1
+    bound = 50 + 44 + 1  # by t = 13,000 ms
+    for floor in (None, 60):
+        n = node(robot=1, cell=9)
+        n.start(0.0)
+        n.agent.seen_before.saw(0, 50, 8600.0)
+        n.handle("DIRAC_Z0_LEADER", assign(0, 1, term, 3), 13_000.0)
+        ldr = n.leading[0]
+        assert ldr.floorless and ldr.fallback == bound
+        if floor is not None:
+            n.handle("DIRAC_Z0_LEADER", assign(0, 1, term, 3, tick=floor), 13_100.0)
+        n.on_timer(ldr.deadline)
+        assert ldr.phase != RECOVER and ldr.tick == (bound if floor is None else floor)
+
+
 def naming(zone, leader, term, super_term, tick, previous=-1):
     a = m.leader_assignment_t()
     a.super_term, a.zone, a.leader_id, a.leader_term, a.tick = super_term, zone, leader, term, tick

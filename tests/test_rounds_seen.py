@@ -45,3 +45,15 @@ def test_an_opened_round_counts_where_none_was_decided_later():
     assert s.bound(1, 1050.0) == 13
     s.saw(1, 11, 1100.0, decided=True)
     assert s.decided[1] == (11, 1100.0) and s.seen[1] == (12, 1050.0)
+
+
+def test_what_is_kept_restores_the_same_bounds():
+    s = RoundsSeen(100.0)
+    s.saw(0, 83, 18_400.0, decided=True)
+    s.saw(0, 84, 23_200.0)
+    s.saw(3, 7, 500.0)  # opened, none decided
+    back = RoundsSeen(100.0)
+    back.restore(s.kept())
+    assert (back.seen, back.decided) == (s.seen, s.decided)
+    assert [back.bound(z, 30_000.0) for z in (0, 3, 5)] == [s.bound(z, 30_000.0) for z in (0, 3, 5)] != [-1] * 3
+    assert RoundsSeen(100.0).kept() == ()

@@ -29,7 +29,7 @@ from .config import ProtocolConfig
 from .io import Move, Output, Persist, publish
 from .jobs import CostFn, choose_bids
 from .planner import ZonePlanner
-from .rounds_seen import RoundsSeen
+from .rounds_seen import Kept, RoundsSeen
 from .snapshot import intact, listed, newer, offered
 from .wire import zone_channel
 
@@ -46,6 +46,7 @@ class AgentDisk(NamedTuple):
     committed: int
     latest: tuple[m.zone_snapshot_t, ...]
     finished: tuple[int, ...]  # migrations carried out
+    seen: Kept = ()  # where its zones' clocks were, and when (RoundsSeen.kept)
 
 
 class Agent(Work):
@@ -77,6 +78,7 @@ class Agent(Work):
         self.answered: dict[int, tuple] = {}
         self.heard: dict[int, float] = {}
         self.seen = RoundsSeen(config.round_ms)  # zone -> latest round heard of, and when
+        self.seen_before = RoundsSeen(config.round_ms)  # the same, as on disk before a restart
         self.next_report = now + config.leader_timeout_ms
         self.restarted = incarnation > 0
         self.joining: set[int] = set()  # zones not yet answering our join
@@ -87,11 +89,21 @@ class Agent(Work):
         if disk is not None:
             self.committed, self.finished = disk.committed, set(disk.finished)
             self.latest = {s.zone: s for s in disk.latest}
+            self.seen_before.restore(disk.seen)
             self._take_assignments([self.latest[z] for z in sorted(self.latest)])
 
     def disk(self) -> Persist:
         return Persist("agent", AgentDisk(self.committed, tuple(self.latest[z] for z in sorted(self.latest)),
-                                          tuple(sorted(self.finished))))
+                                          tuple(sorted(self.finished)), self._kept()))
+
+    def _kept(self) -> Kept:
+        """What it knows of its zones' clocks, heard since it started or before."""
+        if not self.seen_before.seen:
+            return self.seen.kept()
+        both = RoundsSeen(self.cfg.round_ms)
+        both.restore(self.seen_before.kept())
+        both.restore(self.seen.kept())
+        return both.kept()
 
     def _reset_round(self) -> None:
         self.ticks: dict[int, m.tick_t] = {}

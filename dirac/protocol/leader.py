@@ -46,7 +46,7 @@ class ZoneLeader(Recovery, Membership):
         latest: m.zone_snapshot_t | None, committed_tick: int, now: float,
         my_cell: Callable[[], Cell], lease_until: float = 0.0, vacant: AbstractSet[int] = frozenset(),
         previous: int | None = None, floorless: bool = False, floor: int = -1, takeover: bool = False,
-        unknown_past: bool = False,
+        unknown_past: bool = False, fallback: int = -1,
     ) -> None:
         """``previous``: the zone's last leader; recovery waits for its
         hand-over (its last snapshot) as for a member's, up to the timeout.
@@ -54,7 +54,8 @@ class ZoneLeader(Recovery, Membership):
         the previous leader hands over (then its last snapshot says).
         ``takeover``: a renaming's hand-over (handover.py): the previous
         leader is finishing the round before ours, and members may still be
-        executing it."""
+        executing it. ``fallback``: a floorless leader's floor if no
+        re-announcement gives one (its bound from before a restart)."""
         self.zone, self.me, self.term = zone, me, term
         self.grid, self.layout, self.cfg = grid, layout, config
         self.leaders = leaders  # zone -> (leader, term), the node's view
@@ -97,6 +98,7 @@ class ZoneLeader(Recovery, Membership):
         self.retire_at: int | None = None  # renamed live: opens no round from this one on (a hand-over)
         self.floor = floor
         self.raised = -1  # the floor of a re-announcement during recovery (raise_floor)
+        self.fallback = fallback
         self._begin_recovery(now, latest)
 
     # ----------------------------------------------------------- channels

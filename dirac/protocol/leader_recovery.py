@@ -98,6 +98,8 @@ class Recovery:
         # handed over: the next round is the one after the previous leader's
         # last (same for any timing of the renaming: no round skipped)
         floor = self.raised if self.handed else max(self.floor, self.raised)
+        if self.raised < 0 and not self.handed:  # no re-announcement's floor came
+            floor = max(floor, self.fallback)
         top = max([best.tick if best else -1, self.tick - 1, floor]
                   + [s.committed_tick for s in self.states.values()]
                   + [t - 1 for t in self.nbr_done.values()])

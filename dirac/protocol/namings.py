@@ -96,13 +96,18 @@ class Namings:
         floor = self._floor(a, now)
         unknown_past = a.super_term > FIRST_TERM and a.previous_leader_id < 0
         floorless = floor < 0 and a.super_term > FIRST_TERM
+        # knowing the zone only from before a restart: the bound from then is
+        # the floor if no re-announcement brings one (the super-leader may
+        # know no more: sweep seed 26314, it named itself); one that does is
+        # the fresher (a bound from a long outage would skip hundreds of rounds)
+        fallback = self.agent.seen_before.bound(a.zone, now) if floorless else -1
         if unknown_past:
             floor = max(floor, self._known_round(a.zone))
         self.leading[a.zone] = ZoneLeader(
             a.zone, self.robot, a.leader_term, self.grid, self.layout, self.cfg, self.leaders,
             start, self.agent.committed, now, lambda: self.agent.cell,
             vacant=self.vacant, previous=a.previous_leader_id if a.previous_leader_id >= 0 else None,
-            floorless=floorless, floor=floor, takeover=takeover, unknown_past=unknown_past,
+            floorless=floorless, floor=floor, takeover=takeover, unknown_past=unknown_past, fallback=fallback,
         )
         self.handover.pop(a.zone, None)
 

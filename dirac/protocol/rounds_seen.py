@@ -22,6 +22,7 @@ import math
 
 Seen = tuple[int, float]  # (round, when it was first heard of)
 NONE: Seen = (-1, 0.0)
+Kept = tuple[tuple[int, int, float, int, float], ...]  # (zone, round, when, round decided, when), by zone
 
 
 class RoundsSeen:
@@ -38,6 +39,20 @@ class RoundsSeen:
             self.seen[zone] = (tick, now)
         if decided and tick > self.decided.get(zone, NONE)[0]:
             self.decided[zone] = (tick, now)
+
+    def kept(self) -> Kept:
+        """What a robot writes to disk (Agent.disk): a restarted robot still
+        knows where each zone's clock was, and when, so the bound covers every
+        round run while it was down (10,000-sweep seed 26314: a robot restarted
+        and named leader of a zone whose only other member had run rounds 51
+        and 52 and died; knowing nothing, it ran round 51 again)."""
+        return tuple((z, *self.seen[z], *self.decided.get(z, NONE)) for z in sorted(self.seen))
+
+    def restore(self, kept: Kept) -> None:
+        for z, tick, at, done, done_at in kept:
+            self.saw(z, tick, at)
+            if done >= 0:
+                self.saw(z, done, done_at, decided=True)
 
     def latest(self, zone: int) -> int:
         """The latest round heard of in ``zone`` (-1: none)."""
