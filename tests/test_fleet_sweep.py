@@ -282,10 +282,12 @@ def test_a_skip_of_round_numbers_counts_one_round_of_the_budget() -> None:
     controller alone, and after the restarts a floorless renaming skipped
     230 round numbers, which spent the budget 1.4 s later with the one poll
     that reached the new leader lost (jobs_lost 1). The budget now counts
-    the rounds run: the run goes on to round 416, nothing lost."""
+    the rounds run: nothing lost. (Since restarted robots keep their bound
+    on their zones' clocks on disk, the skip comes at once and the run
+    finishes: all 3 jobs at round 403, 134 rounds run.)"""
     (o,) = outcomes([2037])
     assert o.violations == {}, o.report()
-    assert (o.rounds, o.ticks) == (MAX_TICKS + 1, 416)
+    assert (o.finished, o.rounds, o.ticks) == (True, 134, 403)
 
 
 def main() -> None:
