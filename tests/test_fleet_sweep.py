@@ -101,7 +101,7 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # zone can have run while it was down if no re-announcement brings a floor
 # (sweep seed 26314); after a long outage that skips many round numbers and
 # costs rounds: 397 (robot 1 down 21 s, its zone 8 restarted at round 275)
-# and 478 are slower.
+# is slow now; 478 stays slow, faster (180 rounds run, 228 before).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
 KNOWN: dict[int, str] = {
     127: 'unfinished: 2/3 jobs done in 151 rounds (to round 189)',  # done at round 192 (154 rounds run)
