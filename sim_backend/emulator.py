@@ -79,7 +79,8 @@ def make_body(args, frame: CellFrame, free, start):
     return FreeBody(args.id, cell, frame, free, args.speed)
 
 
-def make_robot(args, body, frame: CellFrame, faults: FaultPlan, key: bytes | None = None):
+def make_robot(args, body, frame: CellFrame, faults: FaultPlan, key: bytes | None):
+    """``key``: the MAVLink signing key, loaded before the body waits for its pose (None on CAN)."""
     if args.can:
         from hal.can_frames import open_bus
 
@@ -88,8 +89,7 @@ def make_robot(args, body, frame: CellFrame, faults: FaultPlan, key: bytes | Non
         return CanRobot(args.id, open_bus(args.can, args.id, "robot"), body, frame, faults)
     from .mavlink_rover import MavlinkRover
 
-    return MavlinkRover(args.id, args.mavlink, body, frame,
-                        key=key if key is not None else load_key(key_file=args.key_file), faults=faults)
+    return MavlinkRover(args.id, args.mavlink, body, frame, key=key, faults=faults)
 
 
 def _fd(get) -> int | None:
