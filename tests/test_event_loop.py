@@ -56,7 +56,7 @@ def scenario(n: int, jobs: int, seed: int, faults: str = "none", delay: tuple[fl
 @pytest.mark.parametrize("n, jobs, seed, faults, delay, most", [
     (12, 10, 3, "none", None, True),
     # faults pending (no short way), then none: the short way from the restart on
-    (10, 8, 5, "loss=0.1,dup=0.05,crash-leader@40,restart@60", None, False),
+    (10, 8, 5, "loss=0.1,dup=0.05,crash-leader@40,restart@50", None, False),
     (8, 6, 7, "none", (2.0, 2.0), True),  # a fixed delay: many deliveries at one time
 ])
 def test_deliveries_alone_are_the_plain_loops_steps(n: int, jobs: int, seed: int, faults: str,

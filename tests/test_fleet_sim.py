@@ -224,7 +224,9 @@ def test_a_job_reaches_its_zones_leader_not_every_leader() -> None:
     sim = FleetSim(scenario(24, 24, seed=5))
     res = sim.run()
     check(res, 24)
-    leaders = {z: l for z, l in sim.leader_of.items() if l >= 0}
+    # who leads each zone as the run ends (a renamed leader leads on until
+    # its hand-over round: then its successor, named already, does not yet)
+    leaders = {z: r for r, node in sorted(sim.nodes.items()) for z in node.leading}
     assert len(leaders) >= 6, leaders
     for z, leader in sorted(leaders.items()):
         for topic in ("JOBS", "LEASE"):

@@ -103,11 +103,19 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # costs rounds: 397 (robot 1 down 21 s, its zone 8 restarted at round 275)
 # is slow now; 478 stays slow, faster (180 rounds run, 228 before).
 # A seed listed here is a strict xfail that says what fails and how to replay it.
+# A robot first heard of in a zone is listed from its committed tick + 2, its
+# arrival told on entering the band (ZoneLeader.admit), not in whichever
+# round its state came in time for: a join costs its zone a round, and
+# after crashes and restarts more runs are slow: 6 (127, 397 and 493 finish
+# now; 41, 79, 275, 385, 455 are slow; every one finishes within 1,000
+# rounds, with no violation).
 KNOWN: dict[int, str] = {
-    127: 'unfinished: 2/3 jobs done in 151 rounds (to round 189)',  # done at round 192 (154 rounds run)
-    397: 'unfinished: 2/3 jobs done in 151 rounds (to round 355)',  # done at round 542 (338 rounds run)
-    478: 'unfinished: 1/3 jobs done in 151 rounds (to round 188)',  # done at round 217 (180 rounds run)
-    493: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 151 (152 rounds run)
+    41: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 167 (168 rounds run)
+    79: 'unfinished: 1/3 jobs done in 151 rounds (to round 150)',  # done at round 176 (177 rounds run)
+    275: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 157 (162 rounds run)
+    385: 'unfinished: 2/3 jobs done in 151 rounds (to round 154)',  # done at round 182 (179 rounds run)
+    455: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 153 (154 rounds run)
+    478: 'unfinished: 2/3 jobs done in 151 rounds (to round 174)',  # done at round 192 (161 rounds run)
 }
 
 
@@ -283,11 +291,12 @@ def test_a_skip_of_round_numbers_counts_one_round_of_the_budget() -> None:
     230 round numbers, which spent the budget 1.4 s later with the one poll
     that reached the new leader lost (jobs_lost 1). The budget now counts
     the rounds run: nothing lost. (Since restarted robots keep their bound
-    on their zones' clocks on disk, the skip comes at once and the run
-    finishes: all 3 jobs at round 403, 134 rounds run.)"""
+    on their zones' clocks on disk, the skip comes at once; since a join is
+    listed from its committed tick + 2 the run is slower: the budget ends at
+    round 186 with 2 of 3 jobs done, the last done at round 212 with 1,000.)"""
     (o,) = outcomes([2037])
     assert o.violations == {}, o.report()
-    assert (o.finished, o.rounds, o.ticks) == (True, 134, 403)
+    assert (o.finished, o.rounds, o.ticks, o.jobs_done) == (False, 151, 186, 2)
 
 
 def main() -> None:

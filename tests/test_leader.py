@@ -25,9 +25,11 @@ def msgs(outputs, topic):
 
 
 def state(robot, cell, tick, committed=None, status=m.agent_state_t.IDLE, bids=(), reached=-1):
-    """A member's state; ``bids``: (job, cost) pairs it carries, ``reached``: the job it reports done."""
+    """A member's state; ``bids``: (job, cost) pairs it carries, ``reached``: the job it reports done.
+    Committed two rounds back unless said: a robot not yet expected is then
+    listed in this round (ZoneLeader.admit lists a join from committed + 2)."""
     s = to_message(RobotState(robot, cell), 0, tick, TERM, cell, LAYOUT.memberships(cell),
-                   committed_tick=tick - 1 if committed is None else committed, status=status)
+                   committed_tick=tick - 2 if committed is None else committed, status=status)
     s.n_bids, s.bid_jobs, s.bid_costs = len(bids), [j for j, _ in bids], [c for _, c in bids]
     s.reached_job = reached
     return s

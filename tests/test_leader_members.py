@@ -58,7 +58,7 @@ def test_a_robot_never_heard_whose_state_misfits_the_round_is_expected_and_block
     stray = state(3, 11, tick)
     stray.term = term
     ldr.handle("DB_UPDATE", stray, t0 + 1)
-    assert 3 in ldr.expected
+    assert 3 in ldr.state.cells  # listed from its committed tick + 2, blocked till then (in the core)
     out = ldr.on_timer(t0 + CFG.state_timeout_ms)  # robot 3 stays silent
     (sn,) = msgs(out, "SNAPSHOT")
     assert [s.robot_id for s in sn.states] == [1]

@@ -2,6 +2,7 @@
 import dirac_msgs as m
 
 from dirac.protocol.summary import epoch_counts, zone_summary
+from dirac.protocol.leader import COLLECT
 from test_leader import CFG, GRID, run_round, started_leader, state
 
 
@@ -21,12 +22,16 @@ def test_counts_home_robots_and_vouches_only_for_those_heard_lately():
 
 def test_a_robot_heard_but_not_listed_is_vouched_for_and_undecided_states_count():
     """A robot one tick ahead through its other zone is static here, never
-    listed in a snapshot: heard lately, standing in the zone, it counts."""
+    listed in a snapshot (first heard of: listed from its committed tick + 2):
+    heard lately, standing in the zone, it counts. A member's state of a round
+    not decided yet counts in the population."""
     ldr = started_leader()
     ldr.handle("DB_UPDATE", state(3, GRID.cell(2, 2), 0, committed=0), ldr.opened_at)  # static: ahead
     s = zone_summary(ldr, ldr.opened_at, undecided=False)
     assert list(s.home_robots) == [3] and s.population == 0
-    assert zone_summary(ldr, ldr.opened_at, undecided=True).population == 1
+    assert zone_summary(ldr, ldr.opened_at, undecided=True).population == 0  # not listed yet
+    ldr.handle("DB_UPDATE", state(4, GRID.cell(2, 1), 0), ldr.opened_at)  # due in this round
+    assert ldr.phase == COLLECT and zone_summary(ldr, ldr.opened_at, undecided=True).population == 1
 
 
 def test_a_recovering_leader_reports_past_its_floor_and_no_round_without_one():

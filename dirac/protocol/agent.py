@@ -321,10 +321,12 @@ class Agent(Work):
         self.cell, self.committed = cell, tick
         for z in before - set(self.memberships()):
             self.leaving[z] = 0
+        arrived = []
         for z in self.memberships():
             self.leaving.pop(z, None)
             if z not in before and z in self.leaders:  # a zone entered: its leader is alive till it goes quiet
                 self.heard[z] = max(self.heard.get(z, -1e18), now)
+                arrived.append(z)
         self._bookkeep(moved, ev, route)
         snaps = self.snaps
         self._take_assignments(list(snaps.values()))
@@ -338,6 +340,16 @@ class Agent(Work):
                 self.last_acks[z] = a
                 out.append(publish(zone_channel(z, "TICK_ACK"), a))
         self._reset_round()
+        return out + self._arrivals(arrived, now)
+
+    def _arrivals(self, zones: list[int], now: float) -> list[Output]:
+        """Our word to each zone whose band we just entered: its leader lists
+        us from the round after next (ZoneLeader.admit), told a round ahead,
+        whichever of its rounds we hear first."""
+        out: list[Output] = []
+        for z in zones:
+            self.last_sent[z] = now
+            out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.committed, self.leaders[z][1])))
         return out
 
     # ----------------------------------------------------------- timers

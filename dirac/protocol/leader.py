@@ -75,6 +75,7 @@ class ZoneLeader(Recovery, Membership):
         self.jobs = ZoneJobs(zone, me, term, grid, layout, config)
         self.snapshot: m.zone_snapshot_t | None = latest
         self._early: dict[int, m.agent_state_t] = {}  # states for the next round, come early
+        self.join_at: dict[int, int] = {}  # a robot admitted -> the round it is listed from (admit)
         self.joined: dict[int, Cell] = {}  # restarted robots that asked to join -> their cell
         self.opened_at = now
         self.stopped = False
@@ -84,7 +85,7 @@ class ZoneLeader(Recovery, Membership):
         self.epoch_counts = NO_EPOCH  # the latest epoch's balancing counts (summary.py)
         self.next_roll_call = now  # WAIT: re-send the snapshot, so members answer
         self._snapshot_out: Output | None = None  # the snapshot this leader decided last, encoded
-        self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0}
+        self.stats = {"rounds": 0, "absent": 0, "declared": 0, "timeouts": 0, "late_joins": 0}
         self.floorless = floorless  # named knowing no round to start past: recovery waits for one
         # the previous leader handed over its last snapshot: the zone's rounds are
         # known exactly, and the round its floor leaves for it need not be skipped
@@ -118,7 +119,9 @@ class ZoneLeader(Recovery, Membership):
         self.tick += 1
         self.phase = COLLECT
         self.expected = {r for r, cells in self.state.cells.items()
-                         if r not in self.state.declared and any(self.layout.in_band(self.zone, c) for c in cells)}
+                         if r not in self.state.declared and self.join_at.get(r, -1) <= self.tick
+                         and any(self.layout.in_band(self.zone, c) for c in cells)}
+        self.join_at = {r: t for r, t in self.join_at.items() if t > self.tick}
         self.states = self.early_states()
         self.jobs.new_round()
         self.acks: dict[int, m.tick_ack_t] = {}
@@ -126,6 +129,14 @@ class ZoneLeader(Recovery, Membership):
         self.opened_at = now
         self.resend_at = now + self.cfg.retransmit_ms
         return [publish(self._ch("GLOBAL_TICK"), self._tick_msg())]
+
+    def pending_in_core(self) -> list[int]:
+        """Robots admitted but not listed yet that stand in the core: only
+        after a fault (entering the core needs this zone's grant), and the
+        zone must not plan into their cells (sweep seed 9511)."""
+        z = self.state
+        return [r for r in sorted(self.join_at) if r not in self.states
+                and any(self.layout.owner(c) == self.zone for c in z.cells.get(r, ()))]
 
     def _ready(self, now: float) -> bool:
         """Decide once every expected state is in and joiners had their
@@ -137,7 +148,7 @@ class ZoneLeader(Recovery, Membership):
 
     def early_states(self) -> dict[int, m.agent_state_t]:
         early, self._early = self._early, {}
-        return {r: s for r, s in early.items() if s.tick == self.tick}
+        return {r: s for r, s in early.items() if s.tick == self.tick and r in self.expected}
 
     def _tick_msg(self, members: set[int] | None = None) -> m.tick_t:
         """The round's tick; a retransmission names only the members still silent."""
@@ -177,7 +188,7 @@ class ZoneLeader(Recovery, Membership):
             if self.absent[r] >= self.cfg.dead_after and r not in z.declared:
                 z.declared.add(r)
                 self.stats["declared"] += 1
-        for r in z.declared | (self.expected - set(self.states)):
+        for r in sorted(z.declared | (self.expected - set(self.states)) | set(self.pending_in_core())):
             blocked += [Blocked(r, c) for c in z.cells.get(r, ())]
         for r in listed:
             self.absent.pop(r, None)

@@ -1,10 +1,11 @@
 """A zone leader's membership: who is in the zone's round (DESIGN §3,
 "Membership per round").
 
-Round k+1 expects the members of snapshot k still in the band and any robot
-whose state comes before the decision (a join). A robot heard of too late
-for a round, or in another term, still stands in the band: it is expected
-from then on and its cell blocked while it is silent. A robot back from a
+Round k+1 expects the members of snapshot k still in the band. A robot not
+expected (a join, or one heard of in another term) is listed from the round
+after the one it can first send a state for (``admit``): its committed tick
++ 2, whenever its word came; from then on it is expected and its cell
+blocked while it is silent. A robot back from a
 restart asks to join: its cell is blocked until its first state, and it gets
 the zone's snapshot to resume from. Mixed into ``ZoneLeader``, whose round
 state (phase, tick, expected, states) it reads and updates.
@@ -31,7 +32,7 @@ class Membership:
 
     def _on_state(self: ZoneLeader, s: m.agent_state_t, now: float) -> list[Output]:
         if s.term != self.term:
-            self._seat_unknown(s)
+            self.admit(s)
             return []
         self.last_heard[s.robot_id] = now
         self.last_cell[s.robot_id] = s.cell
@@ -40,7 +41,7 @@ class Membership:
         self.newest[s.robot_id] = s.tick
         if not self.layout.in_band(self.zone, s.cell):  # it left the zone: nothing to block
             z = self.state
-            for d in (z.cells, self.absent):
+            for d in (z.cells, self.absent, self.join_at):
                 d.pop(s.robot_id, None)
             z.declared.discard(s.robot_id)
             if self.phase == COLLECT and s.robot_id in self.expected:
@@ -59,28 +60,48 @@ class Membership:
             self.states[s.robot_id] = s
             self._recovered_early(now)
             return []
+        if s.robot_id not in self.expected:
+            return self.admit(s, now)
         if s.tick == self.tick + 1 and self.phase in (EXECUTE, WAIT):
             self._early[s.robot_id] = s
             return []
         if self.phase != COLLECT or s.tick != self.tick:
-            self._seat_unknown(s)
-            return []
-        if s.robot_id not in self.expected and not self.layout.in_band(self.zone, s.cell):
             return []
         self.states[s.robot_id] = s
         return self._decide(now) if self._ready(now) else []
 
-    def _seat_unknown(self: ZoneLeader, s: m.agent_state_t) -> None:
-        """A robot the zone has not heard of, whose state does not fit the
-        round (too late, another tick or term): it stands in the band all the
-        same, so from now on it is expected, and its cell blocked while silent."""
-        z = self.state
-        if s.robot_id in z.cells or s.robot_id in self.states or self.phase == RECOVER \
-                or not self.layout.in_band(self.zone, s.cell):
-            return
-        z.cells[s.robot_id] = frozenset((s.cell,))
-        if self.phase == COLLECT:
-            self.expected.add(s.robot_id)
+    def admit(self: ZoneLeader, s: m.agent_state_t, now: float | None = None) -> list[Output]:
+        """A robot in the band not expected in this round (a join, or one
+        heard of in another term): it stands at ``s.cell`` and is listed from
+        round ``committed_tick + 2`` on, the round after the one it can first
+        send a state for (its cell blocked meanwhile if it stands in the
+        core: ``pending_in_core``). A function of
+        what it says, not of when it came:
+        listed in whichever round its state came in time for, the members of
+        a round were a matter of timing (a delay sweep: 15 of 200 seeds ran
+        differently, and one ``dirac launch`` over DDS in 6). Its word on
+        entering the band (``Agent._arrivals``) comes a round before that.
+        ``now``: the state counts for this round if it is due and collected."""
+        z, r = self.state, s.robot_id
+        if self.phase == RECOVER or not self.layout.in_band(self.zone, s.cell) or (r in z.cells and r not in self.join_at):
+            return []  # (a known robot: expected from the next round on)
+        at = min(s.committed_tick + 2, self.join_at.get(r, s.committed_tick + 2))
+        if r not in z.cells:
+            z.cells[r] = frozenset((s.cell,))
+        self.join_at[r] = at
+        due = at <= self.tick
+        if due and (self.phase != COLLECT or at < self.tick) and self.stats["rounds"]:
+            self.stats["late_joins"] += 1  # it missed a round it was due in: timing decided
+        if not due and now is not None and s.term == self.term and s.tick == at == self.tick + 1 \
+                and self.phase in (EXECUTE, WAIT):
+            self._early[r] = s  # its state for the round it is due in, come early
+        if not due or self.phase != COLLECT:
+            return []
+        self.expected.add(r)
+        if now is None or s.tick != self.tick or s.term != self.term:
+            return []
+        self.states[r] = s
+        return self._decide(now) if self._ready(now) else []
 
     def _on_join(self: ZoneLeader, j: m.join_request_t) -> list[Output]:
         """A robot back from a restart: it stands at ``j.cell`` now, so that

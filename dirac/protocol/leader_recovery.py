@@ -103,8 +103,10 @@ class Recovery:
         top = max([best.tick if best else -1, self.tick - 1, floor]
                   + [s.committed_tick for s in self.states.values()]
                   + [t - 1 for t in self.nbr_done.values()])
+        joins = [s for r, s in sorted(self.states.items()) if r not in self.expected]  # not asked: admitted
         for r, s in self.states.items():
-            self.state.cells[r] = frozenset((s.cell,))
+            if r in self.expected:
+                self.state.cells[r] = frozenset((s.cell,))
         for r in self.left_zone - set(self.states):
             self.state.cells.pop(r, None)
             self.state.members.discard(r)
@@ -117,6 +119,8 @@ class Recovery:
             self.jobs.verified.update(self.state.pool)
         self.tick = top
         self.phase = WAIT
+        for s in joins:
+            self.admit(s)
         self._seat_joiners()
         return self._done_first(now)
 

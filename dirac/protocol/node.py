@@ -35,7 +35,7 @@ from .voter import Voter
 from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
 DECODED_KEPT = 32  # payloads remembered for byte-identical re-sends (Node.handle)
-TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs",
+TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs", "late_joins",
           "unconfident_epochs")
 GLOBAL_SUBS = ("DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
 SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION")  # and the JOBS of every zone without a leader
@@ -313,6 +313,7 @@ class Node(Namings, Handover):
         t["exec_timeouts"] += ldr.stats["timeouts"]
         t["late_mandates"] += ldr.jobs.late_mandates
         t["late_jobs"] += ldr.jobs.late_jobs
+        t["late_joins"] += ldr.stats["late_joins"]
 
     def _drop_super(self) -> None:
         """No longer the super-leader (its timing counters kept)."""
