@@ -75,13 +75,13 @@ class Membership:
         heard of in another term): it stands at ``s.cell`` and is listed from
         round ``committed_tick + 2`` on, the round after the one it can first
         send a state for (its cell blocked meanwhile if it stands in the
-        core: ``pending_in_core``). A function of
-        what it says, not of when it came:
-        listed in whichever round its state came in time for, the members of
-        a round were a matter of timing (a delay sweep: 15 of 200 seeds ran
-        differently, and one ``dirac launch`` over DDS in 6). Its word on
-        entering the band (``Agent._arrivals``) comes a round before that.
-        ``now``: the state counts for this round if it is due and collected."""
+        core: ``pending_in_core``). A function of what it says, not of when
+        it came: listed in whichever round its state came in time for, the
+        members of a round were a matter of timing (bench/timing_bench.py:
+        15 of 200 seeds ran differently, and a ``dirac launch`` over DDS 4
+        times in 24). Its word on entering the band (``Agent._arrivals``)
+        comes a round ahead. ``now``: the state counts for this round if it
+        is due and being collected."""
         z, r = self.state, s.robot_id
         if self.phase == RECOVER or not self.layout.in_band(self.zone, s.cell) or (r in z.cells and r not in self.join_at):
             return []  # (a known robot: expected from the next round on)
