@@ -384,3 +384,7 @@ class JobController:
     def done(self) -> bool:
         """Every job released, and each is done or refused (neither is ever undone)."""
         return len(self._settled) == len(self._jobs)
+
+    def makespan(self) -> int:
+        """The tick of the last job done (0: none)."""
+        return max((s.done.tick for s in self._jobs.values() if s.done is not None), default=0)

@@ -170,9 +170,16 @@ def test_a_silent_home_zone_is_waited_for_no_longer_than_another():
 
 
 def test_rounds_it_missed_count_as_waits():
+    """Waited through; counted as timing's doing only if a zone listed it in
+    the round it was in (that zone waits for it): a robot first heard of at
+    the fleet's start is listed from round 1, and may hear round 1 first."""
     a = agent()
     (st,) = pub(a.on_tick(tick(7), 0.0), "DB_UPDATE")
-    assert st.tick == 7 and a.committed == 6 and a.stats["skipped"] == 7
+    assert st.tick == 7 and a.committed == 6 and a.stats["skipped"] == 0
+    b = agent()
+    b.on_tick(tick(0), 0.0)  # listed in round 0 ...
+    (st,) = pub(b.on_tick(tick(3), 10.0), "DB_UPDATE")  # ... and round 3 is the next it hears
+    assert st.tick == 3 and b.committed == 2 and b.stats["skipped"] == 3
 
 
 def test_a_restarted_robot_asks_for_a_resync_and_resumes_its_job():

@@ -167,7 +167,8 @@ class Agent(Work):
         if t.tick < self.k:  # a new leader recovering, or late: tell it where we are
             return self._recovery_answer(t)
         if t.tick > self.k:  # rounds we were not part of: we waited through them
-            self.stats["skipped"] += t.tick - self.k
+            if self._listed_now():  # (a zone waits for us: timing decided; else we had nothing to decide)
+                self.stats["skipped"] += t.tick - self.k
             self.committed = t.tick - 1
             self._reset_round()
         if t.zone in self.snaps or (t.zone in self.sent and self.robot not in t.members):
@@ -180,6 +181,11 @@ class Agent(Work):
             out = self._farewells()
         self.last_sent[t.zone] = now
         return out + self._submit(t) + self._maybe_act(now)
+
+    def _listed_now(self) -> bool:
+        """Some zone listed us in the round we are in (its tick or snapshot)."""
+        return any(self.robot in t.members for t in self.ticks.values()) or \
+            any(self.robot in listed(s) for s in self.snaps.values())
 
     def _recovery_answer(self, t: m.tick_t) -> list[Output]:
         """Our state (and what we finished: a zone always a tick behind our

@@ -41,6 +41,7 @@ from .scenario import Spec, write_spec
 UDPM = DEFAULT_URL + "&zone_ports=1"
 LCM_SITE = Path(lcm.__file__).resolve().parent.parent  # site-packages: bin/, share/java/
 READY_S = 120.0  # every process ready within this (30 cold Python starts on 2 cores take ~20 s)
+SETTLE_S = 5.0  # after the last job, at most this long for every robot to make its move of that round
 
 
 def lcm_binary(name: str) -> str:
@@ -280,6 +281,7 @@ class Launch:
     def _monitor(self, faults: ProcessFaults) -> tuple[bool, str]:
         limit = self.epoch + self.cfg.time_limit_s
         last_print, tick, rounds = 0.0, -1, 0
+        settle: tuple[float, int] | None = None  # once the jobs are done: (until when, the tick to reach)
         while True:
             time.sleep(0.05)
             st = _read(self.run_dir / "world.status.json")
@@ -293,13 +295,24 @@ class Launch:
                               f"{len(self.cfg.spec.jobs)} agents {alive}/{self.n}")
                 last_print = now
             if not self.procs["jobs"].alive():
-                return True, "jobs done"
+                # every live robot through the rounds up to the last job's (the
+                # digest's moves: one a round behind may be making its move)
+                settle = settle or (now + SETTLE_S, tick)
+                if now >= settle[0] or self._through(settle[1], st):
+                    return True, "jobs done"
             if not self.procs["world"].alive():
                 return False, "world died"
             if rounds > self.cfg.spec.max_ticks:  # (rounds 0..max_ticks, as FleetSim counts them)
                 return False, "max ticks"
             if now > limit:
                 return False, "time limit"
+
+
+    def _through(self, tick: int, world_status: dict) -> bool:
+        """Every live robot's move of ``tick`` is done in the world."""
+        done = world_status.get("completed", {})
+        return all(done.get(n.split("-")[1], -1) >= tick for n, p in self.procs.items()
+                   if n.startswith("agent-") and p.alive())
 
 
 def _read(path: Path) -> dict:

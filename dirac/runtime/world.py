@@ -142,7 +142,8 @@ class WorldServer:
                 "repeats": self.repeats,
                 "leader_of": {str(z): r for z, r in sorted(self.leader_of.items())},
                 "super": None if self.super_now is None else self.super_now[1],
-                "positions": list(self.world.positions.values())}
+                "positions": list(self.world.positions.values()),
+                "completed": {str(r): self.world.last_tick(r) - self.world.busy(r) for r in self.world.robots}}
 
     def report(self) -> dict:
         keep = ("max_tick", "rounds_run", "tick_times", "digest_splits", "leader_changes", "leader_of",

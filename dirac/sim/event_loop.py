@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 CONTROLLER = JobController.NODE
 LeaderAssignment = m.leader_assignment_t
 GC_STEPS = 1 << 22  # steps between garbage collections during a run (see EventLoop._loop)
+SETTLE_MS = 5000.0  # after the last job, at most this long for every robot to reach its round (_settled)
 
 
 class EventLoop:
@@ -49,7 +50,7 @@ class EventLoop:
                 self._world_dirty = True
             w = self._world_next() if self._world_dirty else self._world_due
             self._step(w is not None and w <= t)
-            if self._ctl_done or self.rounds_run > sc.max_ticks:  # (rounds 0..max_ticks, skips counting one)
+            if (self._ctl_done and self._settled()) or self.rounds_run > sc.max_ticks:  # (rounds 0..max_ticks, skips counting one)
                 # the faults due by the last tick happen (a round-number skip
                 # can pass a restart's tick in this step; the robot's disk
                 # holds its zones' jobs: sweep seed 9266)
@@ -62,8 +63,19 @@ class EventLoop:
                 ran = self._deliveries_alone(time_limit, steps)
                 if ran:
                     steps, same, last = steps + ran, 0, self.now
-                if self._ctl_done:
+                if self._ctl_done and self._settled():
                     break
+
+    def _settled(self: FleetSim) -> bool:
+        """Every job done, and every live robot has executed the rounds up
+        to the last job's (the digest's moves: a robot a round behind may not
+        have made its move of that round yet when the last job is done),
+        or SETTLE_MS have passed since the last job (a robot may be stuck)."""
+        if self._settle_by is None:
+            self._settle_by = self.now + SETTLE_MS
+        upto = self.controller.makespan()
+        return self.now >= self._settle_by or all(
+            n.agent.committed >= upto for n in self.nodes.values() if n is not None)
 
     def _deliveries_alone(self: FleetSim, time_limit: float, steps: int) -> int:
         """The next steps while a delivery alone is due first (no timer, world
