@@ -307,7 +307,6 @@ class Launch:
             if now > limit:
                 return False, "time limit"
 
-
     def _through(self, tick: int, world_status: dict) -> bool:
         """Every live robot's move of ``tick`` is done in the world."""
         done = world_status.get("completed", {})

@@ -72,10 +72,14 @@ class EventLoop:
         have made its move of that round yet when the last job is done),
         or SETTLE_MS have passed since the last job (a robot may be stuck)."""
         if self._settle_by is None:
-            self._settle_by = self.now + SETTLE_MS
-        upto = self.controller.makespan()
-        return self.now >= self._settle_by or all(
-            n.agent.committed >= upto for n in self.nodes.values() if n is not None)
+            self._settle_by, self._settle_upto = self.now + SETTLE_MS, self.controller.makespan()
+        if self.now >= self._settle_by:
+            return True
+        if self.now < self._settle_next:  # (a pass over the fleet at most every millisecond)
+            return False
+        self._settle_next = self.now + 1.0
+        upto = self._settle_upto
+        return all(n.agent.committed >= upto for n in self.nodes.values())
 
     def _deliveries_alone(self: FleetSim, time_limit: float, steps: int) -> int:
         """The next steps while a delivery alone is due first (no timer, world

@@ -126,6 +126,7 @@ class FleetSim(FaultDriver, EventLoop):
         self.stale = StaleMemo(self.n, 4 * len(sc.layout) + 64)  # who is known to find an assignment stale
         self._ctl_done = False  # controller.done(), recomputed after each controller call
         self._settle_by: float | None = None  # when the run ends at the latest once every job is done
+        self._settle_upto, self._settle_next = 0, 0.0  # the last job's tick; the next check (EventLoop._settled)
         self._ctl_due: float | None = None  # controller.deadline(), the same (set in __init__ below)
         self._world_due: float | None = None  # world.next_event_time(), valid unless _world_dirty
         self._world_dirty = True  # set by a command or a poll (nothing else changes the world)
