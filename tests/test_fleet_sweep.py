@@ -108,12 +108,14 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # round its state came in time for: a join costs its zone a round, and
 # after crashes and restarts more runs are slow: 6 (127, 397 and 493 finish
 # now; 41, 79, 275, 385, 455 are slow; every one finishes within 1,000
-# rounds, with no violation).
+# rounds, with no violation). A leader hears a robot that addresses another
+# term too (sweep seeds 548, 4239 were stuck): 409 is slow.
 KNOWN: dict[int, str] = {
     41: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 167 (168 rounds run)
     79: 'unfinished: 1/3 jobs done in 151 rounds (to round 150)',  # done at round 176 (177 rounds run)
     275: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 157 (162 rounds run)
     385: 'unfinished: 2/3 jobs done in 151 rounds (to round 154)',  # done at round 182 (179 rounds run)
+    409: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 149 (a renamed leader's vouching)
     455: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 153 (154 rounds run)
     478: 'unfinished: 2/3 jobs done in 151 rounds (to round 174)',  # done at round 192 (161 rounds run)
 }

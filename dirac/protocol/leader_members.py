@@ -31,11 +31,15 @@ class Membership:
     """``ZoneLeader``'s handling of members' states and join requests."""
 
     def _on_state(self: ZoneLeader, s: m.agent_state_t, now: float) -> list[Output]:
+        # heard, whatever term it addresses: a renamed leader leading on till
+        # its hand-over round vouches for the robots that already address its
+        # successor (its summaries are its zone's; left out, the super-leader
+        # lacked a majority and the fleet stalled: sweep seed 4239)
+        self.last_heard[s.robot_id] = now
+        self.last_cell[s.robot_id] = s.cell
         if s.term != self.term:
             self.admit(s)
             return []
-        self.last_heard[s.robot_id] = now
-        self.last_cell[s.robot_id] = s.cell
         if s.tick < self.newest.get(s.robot_id, -1):
             return []  # overtaken by a later state of the same robot
         self.newest[s.robot_id] = s.tick
