@@ -224,10 +224,15 @@ class Agent(Work):
         for z in sorted(self.leaving):
             n = self.leaving[z] = self.leaving[z] + 1
             if z in self.leaders and (n <= FAREWELLS or n & (n - 1) == 0):
-                out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.k, self.leaders[z][1])))
+                out.append(self._word(z, self.k))
             if n >= FAREWELL_LAST:
                 del self.leaving[z]
         return out
+
+    def _word(self, z: int, tick: int) -> Output:
+        """Our state to zone ``z``'s leader, for no round of its (a farewell,
+        an arrival, a keep-alive): where we are, at ``tick``."""
+        return publish(zone_channel(z, "DB_UPDATE"), self._state(z, tick, self.leaders[z][1]))
 
     def _submit(self, t: m.tick_t) -> list[Output]:
         """The state for the round, with this member's bids and the job it
@@ -355,7 +360,7 @@ class Agent(Work):
         out: list[Output] = []
         for z in zones:
             self.last_sent[z] = now
-            out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.committed, self.leaders[z][1])))
+            out.append(self._word(z, self.committed))
         return out
 
     # ----------------------------------------------------------- timers
@@ -413,7 +418,7 @@ class Agent(Work):
         for z in self.memberships():
             if z in self.leaders and now >= self.last_sent.get(z, -1e18) + self.cfg.confidence_ms / 2:
                 self.last_sent[z] = now
-                out.append(publish(zone_channel(z, "DB_UPDATE"), self._state(z, self.committed, self.leaders[z][1])))
+                out.append(self._word(z, self.committed))
         return out
 
     def _election_reports(self, now: float) -> list[Output]:
