@@ -12,7 +12,6 @@ here)."""
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
@@ -98,12 +97,7 @@ def timing_line(timing: dict[str, int]) -> str:
     return "what timing decided: " + ", ".join(f"{k} {v}" for k, v in fired.items())
 
 
-def _on_term(signum, frame):
-    raise KeyboardInterrupt  # the launcher's finally stops the processes and deletes the namespace
-
-
 def run(args: argparse.Namespace) -> int:
-    signal.signal(signal.SIGTERM, _on_term)
     out = launch(args, lambda s: print(s, file=sys.stderr, flush=True))
     s = out["summary"]
     emit(s, args.json, f"dirac launch: {args.agents} robots, {args.jobs} jobs, seed {args.seed}, "

@@ -30,7 +30,7 @@ from .faults import ProcessFaults, check_plan, makes_loss
 from .hal_links import HalLinks
 from .mesh import UDPM_TTL1, Mesh
 from .netns import Namespace
-from .procs import Proc, stop_all
+from .procs import Proc, TermGuard, stop_all
 from .recorder import Merged, logger_urls, merge_logs
 from .results import ProcessRun
 from .scenario import Spec, write_spec
@@ -223,16 +223,18 @@ class Launch:
 
     # ----------------------------------------------------------- the run
     def run(self) -> dict:
-        if self.ns is not None:
-            self.ns.__enter__()
-        try:
-            out = self._run()
-        finally:
-            stop_all(list(self.procs.values()) + self.extra[::-1])
-            if self.ns is not None:
-                self.ns.delete()
-            if self.cfg.record:  # (the loggers have stopped: their parts are whole)
-                self._merge_record()
+        with TermGuard() as guard:
+            try:
+                if self.ns is not None:
+                    self.ns.__enter__()
+                out = self._run()
+            finally:
+                guard.cleaning = True
+                stop_all(list(self.procs.values()) + self.extra[::-1])
+                if self.ns is not None:
+                    self.ns.delete()
+                if self.cfg.record:  # (the loggers have stopped: their parts are whole)
+                    self._merge_record()
         if self.recorded is not None:
             out["summary"]["recorded"] = {"path": str(Path(self.cfg.record).resolve()), "ports": len(self.record_parts),
                                           "events": self.recorded.events, "truncated": self.recorded.truncated}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,3 +68,35 @@ def stop_all(procs: list[Proc], grace_s: float = 5.0) -> None:
     for p in procs:
         if p.alive():
             p.kill9()
+
+
+class TermGuard:
+    """SIGTERM raised as KeyboardInterrupt in the launch that holds it, so its
+    ``finally`` stops what it started and deletes its namespace (SIGTERM's
+    default action ends the launcher at once and orphans its processes, each
+    in its own session). A SIGTERM during that cleanup waits for it: raised
+    when the guard is left. Only the main thread can set a handler: elsewhere
+    the guard does nothing."""
+
+    def __init__(self) -> None:
+        self.cleaning = False
+        self.pending = False
+        self._old = None
+
+    def __enter__(self) -> "TermGuard":
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGTERM, self._on_term)
+        return self
+
+    def _on_term(self, signum, frame) -> None:
+        if self.cleaning:
+            self.pending = True
+            return
+        self.cleaning = True
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        if self.pending and exc[0] is None:
+            raise KeyboardInterrupt("SIGTERM during the launch's cleanup")

@@ -4,14 +4,20 @@ finishes cleanly; the same scenario twice and in dirac sim (determinism);
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
+import sys
+import time
+from pathlib import Path
 
 import lcm
 import pytest
 
+from dirac.runtime.clock import ready_count
 from dirac.runtime.launcher import lcm_binary
 
-from .conftest import N, assert_clean, need_netns, run_launch, sim_digest
+from .conftest import BASE, N, assert_clean, namespaces, need_netns, run_launch, sim_digest
 
 pytestmark = pytest.mark.processes
 
@@ -96,3 +102,55 @@ def test_record_draws_the_run(first):
     assert [r[1] for r in last["robots"]] == [run.world.cell_of(r) for r in range(N)]
     assert {z[0]: z[1] for z in last["zones"]} == {int(z): r for z, r in run.world_report["leader_of"].items()}
     assert sum(j[2] == DONE for j in last["jobs"]) == out["summary"]["jobs_done"] == len(last["jobs"])
+
+
+def _started_in(run_dir: Path) -> list[int]:
+    """Pids of live processes whose command line names ``run_dir`` (every
+    process a launch starts is given its run directory)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and str(run_dir).encode() in (d / "cmdline").read_bytes():
+                pids.append(int(d.name))
+        except OSError:  # (gone meanwhile)
+            pass
+    return sorted(pids)
+
+
+def test_sigterm_stops_every_process(tmp_path):
+    """A launch from the library (as pytest runs it, no CLI handler) that is
+    sent SIGTERM once its processes run stops every one of them and deletes
+    its namespace, rather than leaving them running in it."""
+    need_netns()
+    run_dir = tmp_path / "run"
+    code = ("import sys; from dirac.cli import build_parser; from dirac.cli.launch import launch; "
+            "launch(build_parser().parse_args(sys.argv[1:]))")
+    p = subprocess.Popen([sys.executable, "-c", code, "launch", *BASE, "--isolate", "--run-dir", str(run_dir)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        end = time.monotonic() + 60
+        while ready_count(run_dir) < N + 2 and p.poll() is None and time.monotonic() < end:
+            time.sleep(0.1)
+        running = [q for q in _started_in(run_dir) if q != p.pid]
+        assert len(running) >= N + 2, (running, p.poll())  # the world, the agents, the controller
+        assert f"dirac-{p.pid}" in namespaces()
+        p.send_signal(signal.SIGTERM)
+        err = p.communicate(timeout=60)[1].decode()
+        left, ns_left = [q for q in _started_in(run_dir) if q in running], f"dirac-{p.pid}" in namespaces()
+    finally:
+        _reap(p, run_dir)  # (if the launch did not: the test fails below, and leaves nothing)
+    assert p.returncode != -signal.SIGTERM and "KeyboardInterrupt" in err, (p.returncode, err[-2000:])
+    assert (left, ns_left) == ([], False)
+
+
+def _reap(p: subprocess.Popen, run_dir: Path) -> None:
+    """SIGKILL the launcher and every process it started, delete its namespace."""
+    for q in [p.pid] * (p.poll() is None) + _started_in(run_dir):
+        try:
+            os.kill(q, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    p.wait(timeout=10)
+    if f"dirac-{p.pid}" in namespaces():
+        time.sleep(0.5)
+        subprocess.run(["ip", "netns", "delete", f"dirac-{p.pid}"], check=False, timeout=10)
