@@ -97,6 +97,7 @@ class _Interlock:
         self._moves = tuple(array("q") for _ in range(4))
         self._clock = -math.inf
         self._cid = 0
+        self.follow_timeouts = 0  # moves failed on the clock: a follower whose cell's occupant never left
 
     def _begin_move(self, r: _Robot, k: int, x: int, now: float) -> None:
         """The accepted move of ``r`` at tick ``k`` into ``x``: start it, let it
@@ -309,6 +310,7 @@ class _Interlock:
             if kind == _EV_DONE:
                 self._complete(r, t)
             else:
+                self.follow_timeouts += 1
                 self._fail(r, t, "timeout")
             self._settle(t)
         self._clock = max(self._clock, now)

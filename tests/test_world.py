@@ -285,8 +285,9 @@ def test_follower_times_out_when_nothing_happens() -> None:
     w.command(100.0, 1, 1, 1)
     assert w.poll(599.9) == []
     assert w.next_event_time() == 600.0
+    assert w.follow_timeouts == 0
     assert w.poll(600.0) == [Feedback(1, 1, 0, False, "timeout", 600.0)]
-    assert w.violations == 0 and not w.busy(1)
+    assert w.violations == 0 and not w.busy(1) and w.follow_timeouts == 1
     # the occupant leaving later changes nothing, and tick 1 cannot be retried
     w.command(700.0, 2, 1, 2)
     w.command(700.0, 1, 1, 1)
@@ -307,7 +308,7 @@ def test_leader_timeout_cascades_as_blocked() -> None:
         Feedback(1, 1, 0, False, "blocked", 300.0),
         Feedback(2, 1, 1, False, "timeout", 300.0),
     ]
-    assert w.violations == 0
+    assert w.violations == 0 and w.follow_timeouts == 1  # (robot 1's failure is robot 2's, not the clock's)
     assert w.positions == {1: 0, 2: 1, 3: 2}
 
 

@@ -70,6 +70,9 @@ def timing(sim: "FleetSim") -> dict[str, int]:
     for r in sorted(sim.nodes):
         for k, v in sim.nodes[r].timing().items():
             out[k] = out.get(k, 0) + v
+    # the world's too: a follower's move failed because its cell's occupant
+    # had not left within follow_timeout_ms (a world pickled before it: 0)
+    out["follow_timeouts"] = getattr(sim.world, "follow_timeouts", 0)
     return out
 
 
