@@ -57,19 +57,24 @@ def test_a_leader_as_close_as_any_member_is_never_renamed():
         assert msgs(sl.on_summary(s, t), "_LEADER") == []
 
 
+def epoch_30(sl, t):
+    """Four led zones summarise epoch 30: only zone 6 has idle robots (4), only
+    zone 2 open jobs (5). The super-leader's outputs on each summary."""
+    zones = {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}
+    for z, (leader, _, _) in zones.items():
+        sl.leaders[z] = (leader, T1 | (10 + z))
+    return [sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs, epoch=30), t)
+            for z, (leader, idle, jobs) in zones.items()]
+
+
 def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
     """On an epoch's summaries, once every led zone's is in; carried out
     mandate_lead rounds later, with an id of the epoch's."""
     sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
-    zones = {0: (1, 0, 0), 1: (2, 0, 0), 2: (3, 0, 5), 6: (4, 4, 0)}
-    for z, (leader, _, _) in zones.items():
-        sl.leaders[z] = (leader, T1 | (10 + z))
-    out = []
-    for i, (z, (leader, idle, jobs)) in enumerate(zones.items()):
-        assert msgs(out, "MANDATE") == []  # not before every led zone's summary of the epoch
-        out = sl.on_summary(summary(z, leader, T1 | (10 + z), t, pop=5, idle=idle, open_jobs=jobs, epoch=30), t)
-    (mm,) = msgs(out, "MANDATE")
+    outs = epoch_30(sl, t)
+    assert [msgs(out, "MANDATE") for out in outs[:-1]] == [[]] * 3  # not before every led zone's summary of it
+    (mm,) = msgs(outs[-1], "MANDATE")
     # zone 6 (bottom left) is the only one with idle robots; zone 2 (top right) needs them:
     # the first hop of 6 -> 2 is 3 or 7 (side neighbours), never a diagonal jump
     assert mm.from_zone == 6 and mm.to_zone in (3, 7) and mm.count == 4
@@ -77,3 +82,41 @@ def test_daisy_chain_mandate_goes_one_zone_toward_the_need():
     again = sl.on_summary(summary(6, 4, T1 | 16, t, pop=5, idle=4, epoch=30), t)
     assert msgs(again, "MANDATE") == []  # an epoch is balanced once
 
+
+
+def _one_mandate():
+    """epoch_30's mandate: (super-leader, the mandate, when it went)."""
+    sl = SuperLeader(0, 1, 20, LAYOUT, CFG, 0.0)
+    t = sl.grace_until + 1
+    (mm,) = msgs(epoch_30(sl, t)[-1], "MANDATE")
+    return sl, mm, t
+
+
+def _beat(sl, now):
+    """The super-leader's timer at ``now`` (confident: its majority heard just then)."""
+    for r in range(sl.roster):
+        sl.heard.report(r, now)
+    return msgs(sl.on_timer(now), "MANDATE")
+
+
+def test_a_mandate_goes_again_each_beat_until_its_zone_acknowledges_it():
+    sl, mm, t = _one_mandate()
+    hb = CFG.heartbeat_ms
+    assert _beat(sl, t + 1) == []  # not less than a beat after it went
+    for k in (1, 2):
+        (again,) = _beat(sl, t + 1 + k * hb)
+        assert (again.mandate_id, again.from_zone, again.tick) == (mm.mandate_id, mm.from_zone, mm.tick)
+    sl.on_mandate_ack(again)
+    assert _beat(sl, t + 1 + 3 * hb) == [] and sl.stats["unacked_mandates"] == 0
+
+
+def test_a_mandate_never_acknowledged_is_given_up_and_counted_once_its_zone_passed_its_round():
+    sl, mm, t = _one_mandate()
+    s = summary(6, 4, T1 | 16, t, pop=5, idle=4, epoch=30)
+    s.tick = mm.tick - 1  # its zone not yet past it: sent again
+    sl.on_summary(s, t + CFG.heartbeat_ms)
+    assert len(_beat(sl, t + CFG.heartbeat_ms)) == 1
+    s.tick = mm.tick
+    sl.on_summary(s, t + 2 * CFG.heartbeat_ms)
+    assert _beat(sl, t + 2 * CFG.heartbeat_ms) == [] and sl.stats["unacked_mandates"] == 1
+    assert _beat(sl, t + 5 * CFG.heartbeat_ms) == [] and sl.stats["unacked_mandates"] == 1

@@ -110,14 +110,14 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # now; 41, 79, 275, 385, 455 are slow; every one finishes within 1,000
 # rounds, with no violation). A leader hears a robot that addresses another
 # term too (sweep seeds 548, 4239 were stuck): 409 is slow.
+# A lost migration mandate goes again every beat until its zone's leader
+# acknowledges it (epochs.py): under the sweep's losses balancing now does
+# what it decided: 6 of the 7 slow seeds above finish in the budget (41 stays
+# slow), and 472 is slow (a mandate none of whose copies came: given up and
+# counted, unacked_mandates 1).
 KNOWN: dict[int, str] = {
-    41: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 167 (168 rounds run)
-    79: 'unfinished: 1/3 jobs done in 151 rounds (to round 150)',  # done at round 176 (177 rounds run)
-    275: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 157 (162 rounds run)
-    385: 'unfinished: 2/3 jobs done in 151 rounds (to round 154)',  # done at round 182 (179 rounds run)
-    409: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 149 (a renamed leader's vouching)
-    455: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 153 (154 rounds run)
-    478: 'unfinished: 2/3 jobs done in 151 rounds (to round 174)',  # done at round 192 (161 rounds run)
+    41: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 167 (167 rounds run)
+    472: 'unfinished: 2/3 jobs done in 151 rounds (to round 158)',  # done at round 170 (170 rounds run)
 }
 
 
@@ -294,11 +294,12 @@ def test_a_skip_of_round_numbers_counts_one_round_of_the_budget() -> None:
     that reached the new leader lost (jobs_lost 1). The budget now counts
     the rounds run: nothing lost. (Since restarted robots keep their bound
     on their zones' clocks on disk, the skip comes at once; since a join is
-    listed from its committed tick + 2 the run is slower: the budget ends at
-    round 186 with 2 of 3 jobs done, the last done at round 212 with 1,000.)"""
+    listed from its committed tick + 2 the run is slower; since a lost
+    mandate goes again it finishes: all 3 jobs by round 143, in 126 rounds
+    run, the skip's round numbers not spent from the budget.)"""
     (o,) = outcomes([2037])
     assert o.violations == {}, o.report()
-    assert (o.finished, o.rounds, o.ticks, o.jobs_done) == (False, 151, 186, 2)
+    assert (o.finished, o.rounds, o.ticks, o.jobs_done) == (True, 126, 143, 3)
 
 
 def main() -> None:

@@ -359,3 +359,18 @@ def test_re_sends_in_a_row_back_off_up_to_the_configured_factor():
     assert ldr._gap(15.0) == 15.0
     ldr.phase = EXECUTE
     assert [ldr._gap(60.0) for _ in range(3)] == [60.0, 120.0, 240.0]
+
+
+def test_a_mandate_for_its_zone_is_acknowledged_each_copy():
+    """Every copy is answered (a lost ack: the next copy's), once carried out too;
+    a mandate for another zone is neither kept nor answered."""
+    ldr = started_leader()
+    md = m.migration_mandate_t()
+    md.super_term, md.super_leader_id, md.mandate_id, md.from_zone, md.to_zone, md.count, md.tick = 1, 3, 7, 0, 1, 1, 9
+    for _ in range(2):
+        (a,) = msgs(ldr.handle("MANDATE", md, 100.0), "DIRAC_MANDATE_ACK")
+        assert (a.mandate_id, a.from_zone, a.super_term) == (7, 0, 1)
+    assert 7 in ldr.jobs.mandates
+    other = m.migration_mandate_t()
+    other.mandate_id, other.from_zone, other.to_zone, other.tick = 8, 1, 0, 9
+    assert ldr.handle("MANDATE", other, 100.0) == [] and 8 not in ldr.jobs.mandates

@@ -7,6 +7,9 @@ same on a simulated clock and across real processes (DESIGN §2).
 
 * Balancing: once every led zone's summary of an epoch is in, a daisy chain
   of mandates, each carried out by its zone at round epoch + mandate_lead.
+  A mandate goes again every beat until a leader of its zone acknowledges it
+  (``DIRAC_MANDATE_ACK``), and is given up, counted, once its zone is heard
+  past its round (sent once, a lost mandate silently changed the balancing).
 * Renaming: a member closer to the centroid than the leader for
   ``hysteresis`` epochs in a row (a leader that left its zone is far from
   it) takes over at round epoch + handover_lead: the old leader runs the
@@ -49,7 +52,7 @@ class Epochs:
         self.balanced = s.epoch
         for e in [e for e in self.epochs if e <= s.epoch]:
             del self.epochs[e]
-        return out + self._balance([got[z] for z in sorted(led)], s.epoch)
+        return out + self._balance([got[z] for z in sorted(led)], s.epoch, now)
 
     def _reelect(self: SuperLeader, s: m.zone_summary_t, now: float) -> list[Output]:
         """A better candidate for ``hysteresis`` epochs in a row: renamed at
@@ -67,7 +70,7 @@ class Epochs:
         at = max(s.epoch, s.tick) + self.cfg.handover_lead  # (s.tick > s.epoch: it came late)
         return self._name(z, s.candidate_id, now, handover=at)
 
-    def _balance(self: SuperLeader, summaries: list[m.zone_summary_t], epoch: int) -> list[Output]:
+    def _balance(self: SuperLeader, summaries: list[m.zone_summary_t], epoch: int, now: float) -> list[Output]:
         spare = {s.zone: s.idle - s.open_jobs for s in summaries if s.idle > s.open_jobs}
         need = sorted(((s.open_jobs - s.idle - s.migrating, s.zone) for s in summaries), reverse=True)
         out: list[Output] = []
@@ -85,7 +88,27 @@ class Epochs:
             mm.super_term, mm.super_leader_id, mm.mandate_id = self.term, self.me, epoch * MANDATES_PER_EPOCH + len(out)
             mm.from_zone, mm.to_zone, mm.count, mm.tick = src, nxt, count, epoch + self.cfg.mandate_lead
             self.stats["mandates"] += 1
+            self.unacked[mm.mandate_id] = (mm, now)
             out.append(publish(zone_channel(src, "MANDATE"), mm))
+        return out
+
+    def on_mandate_ack(self: SuperLeader, ack: m.migration_mandate_t) -> list[Output]:
+        self.unacked.pop(ack.mandate_id, None)
+        return []
+
+    def _resend_mandates(self: SuperLeader, now: float) -> list[Output]:
+        """Every mandate not acknowledged a beat after it went, again; given
+        up once its zone is heard past its round (carried out late or never,
+        by which copies came: counted)."""
+        out: list[Output] = []
+        for mid in sorted(self.unacked):
+            mm, sent = self.unacked[mid]
+            if self.last_tick.get(mm.from_zone, -1) >= mm.tick:
+                del self.unacked[mid]
+                self.stats["unacked_mandates"] += 1
+            elif now - sent >= self.cfg.heartbeat_ms:
+                self.unacked[mid] = (mm, now)
+                out.append(publish(zone_channel(mm.from_zone, "MANDATE"), mm))
         return out
 
     def _nearest_spare(self: SuperLeader, target: int, spare: dict[int, int]) -> tuple[int, int] | None:

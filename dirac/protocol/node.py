@@ -36,9 +36,9 @@ from .wire import WireStats, decode_counted, parse_channel, zone_channel
 
 DECODED_KEPT = 32  # payloads remembered for byte-identical re-sends (Node.handle)
 TIMING = ("quiet_acts", "skipped_rounds", "absent_states", "exec_timeouts", "late_mandates", "late_jobs", "late_joins",
-          "unconfident_epochs")
+          "unconfident_epochs", "unacked_mandates")
 GLOBAL_SUBS = ("DIRAC_SUPER_HEARTBEAT", "DIRAC_SUPER_VOTE_REQUEST")
-SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION")  # and the JOBS of every zone without a leader
+SUPER_SUBS = ("DIRAC_ZONE_SUMMARY", "DIRAC_ELECTION", "DIRAC_MANDATE_ACK")  # and the JOBS of every zone without a leader
 MEMBER_TOPICS = ("GLOBAL_TICK", "SNAPSHOT", "RESYNC")
 
 
@@ -216,6 +216,8 @@ class Node(Namings, Handover):
                 return self.super.on_summary(msg, now)
             if topic == "DIRAC_ELECTION":
                 return self.super.on_report(msg, now)
+            if topic == "DIRAC_MANDATE_ACK":
+                return self.super.on_mandate_ack(msg)
         return []
 
     def _maybe_become_super(self, now: float) -> None:
@@ -305,6 +307,7 @@ class Node(Namings, Handover):
             self._add_timing(t, ldr)
         if self.super is not None:
             t["unconfident_epochs"] += self.super.stats["unconfident_epochs"]
+            t["unacked_mandates"] += self.super.stats["unacked_mandates"]
         return t
 
     @staticmethod
@@ -319,6 +322,7 @@ class Node(Namings, Handover):
         """No longer the super-leader (its timing counters kept)."""
         if self.super is not None:
             self.timed["unconfident_epochs"] += self.super.stats["unconfident_epochs"]
+            self.timed["unacked_mandates"] += self.super.stats["unacked_mandates"]
             self.super = None
 
     def _let_go(self, zone: int) -> ZoneLeader | None:

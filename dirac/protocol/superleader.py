@@ -83,7 +83,8 @@ class SuperLeader(Epochs):
         self.outgoing: dict[int, tuple[int, int, int]] = {}
         self.outgoing_heard: dict[int, tuple[m.zone_summary_t, float]] = {}  # zone -> its outgoing leader's last summary
         self.beats = 0
-        self.stats = {"leader_changes": 0, "mandates": 0, "unconfident_epochs": 0}
+        self.unacked: dict[int, tuple[m.migration_mandate_t, float]] = {}  # mandate id -> (it, last sent)
+        self.stats = {"leader_changes": 0, "mandates": 0, "unconfident_epochs": 0, "unacked_mandates": 0}
 
     def _next_id(self) -> int:
         self.seq += 1
@@ -220,7 +221,7 @@ class SuperLeader(Epochs):
                 out += self._announce(self._assignment(z, leader, term), led)
         if now >= self.grace_until:
             out += self._elect(now)
-        return out
+        return out + self._resend_mandates(now)
 
     def _assignment(self, zone: int, leader: int, term: int) -> m.leader_assignment_t:
         a = m.leader_assignment_t()

@@ -41,6 +41,7 @@ a volatile writer).
     DIRAC_ASSIGNMENTS         reliable       256  the controller's records
     DIRAC_SUPER_HEARTBEAT     best_effort     64  periodic
     DIRAC_ZONE_SUMMARY        best_effort     64  periodic; a retransmitted one would be stale
+    DIRAC_MANDATE_ACK         best_effort     16  a lost one: the mandate's next copy is acked
     LEASE                     reliable        64  still valid when late (stamped); a lost one can stop a zone
     LEADER                    reliable        32  a zone without its leader stalls
     DIRAC_ELECTION            reliable       256  fan-in of candidacies
@@ -93,7 +94,7 @@ PROFILE: dict[str, tuple[bool, int]] = {
     "HEARTBEAT": (False, 64), "MANDATE": (True, 16),
     "JOBS": (True, 256), "DIRAC_JOB_ACK": (True, 256), "DIRAC_JOB_DONE": (True, 256),
     "DIRAC_ASSIGNMENTS": (True, 256), "DIRAC_SUPER_HEARTBEAT": (False, 64),
-    "DIRAC_ZONE_SUMMARY": (False, 64), "LEASE": (True, 64), "LEADER": (True, 32),
+    "DIRAC_ZONE_SUMMARY": (False, 64), "DIRAC_MANDATE_ACK": (False, 16), "LEASE": (True, 64), "LEADER": (True, 32),
     "DIRAC_ELECTION": (True, 256), "DIRAC_SUPER_VOTE_REQUEST": (True, 64), "DIRAC_SUPER_VOTE": (True, 256),
     "RAW": (True, 256),
 }

@@ -10,6 +10,7 @@ process's LCM thread. So a channel's port is chosen by who listens to it
     0       DIRAC_SUPER_HEARTBEAT, _VOTE_REQUEST, DIRAC_Z<Z>_LEADER  every robot (a zone's
             namings: its robots and its neighbours', who change as robots move)
     1       DIRAC_ZONE_SUMMARY, DIRAC_ELECTION, DIRAC_SUPER_VOTE the super-leader (and candidates)
+            DIRAC_MANDATE_ACK
     2       DIRAC_JOB_ACK, DIRAC_JOB_DONE, DIRAC_ASSIGNMENTS    the job controller
     3       DIRAC_HAL_CMD                                     the world
     4+r%128 DIRAC_HAL_FB_<r>                                  robot r (a fleet past 128: 1 in 128 of the others)
@@ -37,6 +38,7 @@ PER_ZONE = 3
 
 GLOBAL_OFFSETS = {
     "DIRAC_ZONE_SUMMARY": TO_SUPER, "DIRAC_ELECTION": TO_SUPER, "DIRAC_SUPER_VOTE": TO_SUPER,
+    "DIRAC_MANDATE_ACK": TO_SUPER,
     "DIRAC_JOB_ACK": TO_CONTROLLER, "DIRAC_JOB_DONE": TO_CONTROLLER, "DIRAC_ASSIGNMENTS": TO_CONTROLLER,
     "DIRAC_HAL_CMD": HAL_CMD,
 }  # any other channel: FLEET
