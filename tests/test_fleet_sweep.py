@@ -267,8 +267,11 @@ def test_known_failure(seed: int) -> None:
 # (seeds 20000-29999), round 51 of zone 5 run twice by a robot restarted and
 # named its leader, which knew nothing of the rounds run while it was down,
 # and 21203, stuck after a crash-leader, crash-super and robot crash, both
-# fixed by a robot's bound on its zones' clocks kept on its disk (rounds_seen.py)
-FOUND_BY_THE_LONG_SWEEP = [5151, 21203, 26314]
+# fixed by a robot's bound on its zones' clocks kept on its disk (rounds_seen.py);
+# 7235, round 44 of zone 8 run twice: its leader, cut off at round 20, was
+# renamed by a new super-leader at 21, with no led neighbour to bound what
+# the leader another had named meanwhile ran (superleader._renew: no floor)
+FOUND_BY_THE_LONG_SWEEP = [5151, 7235, 21203, 26314]
 
 
 @pytest.mark.parametrize("seed", FOUND_BY_THE_LONG_SWEEP)

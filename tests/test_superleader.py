@@ -147,6 +147,7 @@ def test_a_leader_an_earlier_super_leader_named_is_named_afresh_not_leased():
     sl = SuperLeader(0, 11, 10, LAYOUT, CFG, 0.0)
     t = sl.grace_until + 1
     sl.elected_at = -1e9
+    sl.last_tick[1] = 33  # a neighbour heard of: it bounds the zone's rounds
     old_term = (1 << 24) | 21
     s = summary(4, 2, old_term, t, pop=6)
     s.tick = 33
@@ -170,6 +171,7 @@ def test_a_leader_named_in_a_term_lost_cut_off_is_named_with_no_floor(named_in, 
     sl = SuperLeader(0, 5, 10, LAYOUT, CFG, 0.0, cut_off_term=3)
     t = sl.grace_until + 1
     sl.elected_at = -1e9
+    sl.last_tick[1] = 33  # (a neighbour heard of)
     s = summary(4, 2, (named_in << 24) | 7, t, pop=6)
     s.tick = 33
     out = sl.on_summary(s, t)
@@ -180,15 +182,23 @@ def test_a_leader_named_in_a_term_lost_cut_off_is_named_with_no_floor(named_in, 
     assert sl.floors[4] == a.tick
 
 
-def test_a_super_leader_never_cut_off_names_a_leader_of_an_earlier_term_past_its_rounds():
+@pytest.mark.parametrize("neighbour_heard, tick", [(True, 34), (False, -1)])
+def test_a_super_leader_never_cut_off_names_a_leader_of_an_earlier_term_past_its_rounds(neighbour_heard, tick):
+    """Past its rounds if a led neighbour was heard of (the zone cannot have
+    run more than one round past it); with none, nothing bounds what a
+    leader another super-leader named meanwhile can have run: no floor
+    (sweep seed 7235: zone 8's leader cut off at round 20, another named at
+    43 ran round 44 and died; renamed at 21, the first ran round 44 again)."""
     sl = SuperLeader(0, 5, 10, LAYOUT, CFG, 0.0)
     assert sl.cut_off_term == -1
     t = sl.grace_until + 1
     sl.elected_at = -1e9
+    if neighbour_heard:
+        sl.last_tick[5] = 30
     s = summary(4, 2, T1 | 7, t, pop=6)
     s.tick = 33
     (a,) = msgs(sl.on_summary(s, t), "_LEADER")
-    assert a.tick == 34
+    assert a.tick == tick and sl.floors[4] == tick
 
 
 def test_a_neighbour_ahead_only_by_its_own_floor_is_no_sign_of_a_stale_leader():

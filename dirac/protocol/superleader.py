@@ -152,7 +152,12 @@ class SuperLeader(Epochs):
             # zone 0 run again). No floor: the leader starts past all the zone
             # can have run since it last heard of a round decided there
             stale = s.term >> TERM_SHIFT <= self.cut_off_term
-            return self._name(s.zone, s.leader_id, now, floorless=stale)
+            # the same with no neighbour led and heard of: nothing bounds the
+            # rounds another leader named meanwhile can have run (sweep seed
+            # 7235: zone 8's leader cut off at round 20, another named at 43
+            # ran round 44 and died; the first, renamed at 21, ran 44 again)
+            unbounded = not any(n in self.last_tick for n in self.layout.neighbours(s.zone))
+            return self._name(s.zone, s.leader_id, now, floorless=stale or unbounded)
         # a neighbour no further than the round after its floor is ahead by
         # its naming, not by rounds this zone ran (it waits for this zone)
         ahead = [t for n in self.layout.neighbours(s.zone)
