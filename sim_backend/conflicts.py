@@ -9,6 +9,7 @@ import numpy as np
 from sim_backend.verdict import Violation
 
 _INT64_SAFE = 2**62
+Found = dict[str, tuple[int, list[Violation]]]  # kind -> (count, the first violations)
 
 
 def _dense_ids(arr, size):
@@ -177,7 +178,7 @@ def _check_rotation(arr, moving, srt: _Sorted, lo, hi, cap):
     return count, vs
 
 
-def check_conflicts(arr: np.ndarray, size: int, forbid_rotations: bool, cap: int) -> dict[str, tuple[int, list[Violation]]]:
+def check_conflicts(arr: np.ndarray, size: int, forbid_rotations: bool, cap: int) -> Found:
     """Kind -> (count, first violations): vertex, and with two configurations
     or more swap (and rotation if forbidden), of two robots or more."""
     dense, u = _dense_ids(arr, size)

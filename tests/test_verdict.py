@@ -23,7 +23,8 @@ def test_a_violation_says_its_kind_step_robots_and_cells():
 
 
 def test_counts_by_kind_and_collisions_are_the_collision_kinds():
-    vs = [Violation("vertex", 1, (0, 1), (4,)), Violation("obstacle", 2, (1,), (7,)), Violation("swap", 2, (0, 1), (4, 5))]
+    vs = [Violation("vertex", 1, (0, 1), (4,)), Violation("obstacle", 2, (1,), (7,)),
+          Violation("swap", 2, (0, 1), (4, 5))]
     rep = report(vs)
     assert (rep.total, rep.collisions, rep.vertex, rep.obstacle, rep.rotation) == (3, 2, 1, 1, 0)
     assert set(COLLISION_KINDS) <= set(KINDS) and rep.by_kind("swap") == [vs[2]]
@@ -32,7 +33,8 @@ def test_counts_by_kind_and_collisions_are_the_collision_kinds():
 
 
 def test_the_report_reads_ok_or_lists_what_is_wrong():
-    assert str(report([], Cost(4, 3, 2, 2))) == "OK: 2 robots, 3 configurations (2 steps); soc 4, makespan 3, 2/2 at goal, no violations"
+    assert str(report([], Cost(4, 3, 2, 2))) == \
+        "OK: 2 robots, 3 configurations (2 steps); soc 4, makespan 3, 2/2 at goal, no violations"
     bad = str(report([Violation("vertex", 1, (0, 1), (4,))]))
     assert bad.splitlines() == ["INVALID: 2 robots, 3 configurations (2 steps): 1 violations (vertex 1); collisions 1",
                                 "  vertex at step 1: robots [0, 1], cells [4]"]
