@@ -361,12 +361,17 @@ def test_re_sends_in_a_row_back_off_up_to_the_configured_factor():
     assert [ldr._gap(60.0) for _ in range(3)] == [60.0, 120.0, 240.0]
 
 
+def mandate(mid, tick, zone=0):
+    md = m.migration_mandate_t()
+    md.super_term, md.super_leader_id, md.mandate_id, md.from_zone, md.to_zone, md.count, md.tick = 1, 3, mid, zone, 1, 1, tick
+    return md
+
+
 def test_a_mandate_for_its_zone_is_acknowledged_each_copy():
     """Every copy is answered (a lost ack: the next copy's), once carried out too;
     a mandate for another zone is neither kept nor answered."""
     ldr = started_leader()
-    md = m.migration_mandate_t()
-    md.super_term, md.super_leader_id, md.mandate_id, md.from_zone, md.to_zone, md.count, md.tick = 1, 3, 7, 0, 1, 1, 9
+    md = mandate(7, 9)
     for _ in range(2):
         (a,) = msgs(ldr.handle("MANDATE", md, 100.0), "DIRAC_MANDATE_ACK")
         assert (a.mandate_id, a.from_zone, a.super_term) == (7, 0, 1)
@@ -374,3 +379,33 @@ def test_a_mandate_for_its_zone_is_acknowledged_each_copy():
     other = m.migration_mandate_t()
     other.mandate_id, other.from_zone, other.to_zone, other.tick = 8, 1, 0, 9
     assert ldr.handle("MANDATE", other, 100.0) == [] and 8 not in ldr.jobs.mandates
+
+
+def test_a_renamed_leader_answers_only_the_mandates_of_its_own_rounds():
+    """Handing over at round 9, it leads rounds 0-8: a mandate of round 9 or
+    later is its successor's (not handed over: an ack would have the
+    super-leader drop it), left unanswered and not kept; one of round 8 is
+    its own."""
+    ldr = started_leader()  # round 0 open
+    ldr.retire(9)
+    for mid, tick in ((7, 9), (8, 12)):
+        assert ldr.handle("MANDATE", mandate(mid, tick), 100.0) == [] and mid not in ldr.jobs.mandates
+    (a,) = msgs(ldr.handle("MANDATE", mandate(6, 8), 100.0), "DIRAC_MANDATE_ACK")
+    assert a.mandate_id == 6 and 6 in ldr.jobs.mandates
+
+
+def test_a_late_mandate_is_answered_by_the_leader_that_decides_the_next_round():
+    """Come after its round (5), a mandate is carried out at the next round
+    the leader decides: round 8 while 8 collects, 9 once 8 is decided, which
+    a leader handing over at 9 never decides. One already carried out is
+    answered again (its ack was lost) even then; a deposed leader answers none."""
+    ldr = started_leader()
+    ldr.retire(9)
+    ldr.tick, ldr.phase = 8, COLLECT
+    assert msgs(ldr.handle("MANDATE", mandate(5, 5), 100.0), "DIRAC_MANDATE_ACK")
+    ldr.phase = EXECUTE
+    assert ldr.handle("MANDATE", mandate(4, 5), 100.0) == []
+    ldr.jobs.mandates_done.add(3)
+    assert msgs(ldr.handle("MANDATE", mandate(3, 5), 100.0), "DIRAC_MANDATE_ACK")
+    ldr.stop()
+    assert ldr.handle("MANDATE", mandate(2, 20), 100.0) == []

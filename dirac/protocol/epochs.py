@@ -10,6 +10,9 @@ same on a simulated clock and across real processes (DESIGN §2).
   A mandate goes again every beat until a leader of its zone acknowledges it
   (``DIRAC_MANDATE_ACK``), and is given up, counted, once its zone is heard
   past its round (sent once, a lost mandate silently changed the balancing).
+  Only a leader that runs its round acknowledges it (leader_recovery.py):
+  one renamed live, whose hand-over round comes first, leaves it to its
+  successor, which answers a later copy (mandates are not handed over).
 * Renaming: a member closer to the centroid than the leader for
   ``hysteresis`` epochs in a row (a leader that left its zone is far from
   it) takes over at round epoch + handover_lead: the old leader runs the

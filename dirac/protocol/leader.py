@@ -312,8 +312,7 @@ class ZoneLeader(Recovery, Membership):
         elif topic == "JOIN":
             return self._on_join(msg)
         elif topic == "MANDATE" and msg.from_zone == self.zone:
-            self.jobs.on_mandate(msg)
-            return [publish("DIRAC_MANDATE_ACK", msg)]
+            return self._on_mandate(msg)
         return []
 
     def on_lease(self, lease: m.lease_t, now: float) -> list[Output]:

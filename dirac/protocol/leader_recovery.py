@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 
 import dirac_msgs as m
 
-from .io import Output
-from .leader_members import RECOVER, WAIT
+from .io import Output, publish
+from .leader_members import COLLECT, RECOVER, WAIT
 from .zone_state import ZoneState
 
 if TYPE_CHECKING:
@@ -150,6 +150,23 @@ class Recovery:
     def retired(self: ZoneLeader) -> bool:
         """Done with the rounds before its hand-over (the node then lets it go)."""
         return self.retire_at is not None and (self.stopped or self.phase == WAIT and self.tick + 1 >= self.retire_at)
+
+    def _on_mandate(self: ZoneLeader, md: m.migration_mandate_t) -> list[Output]:
+        """Kept and acknowledged (every copy: a lost ack is the next copy's)
+        only by a leader that carries it out or has. A renamed one whose last
+        round comes before it leaves it unanswered: mandates are not handed
+        over, so an ack would make the super-leader drop what its successor
+        never gets; its re-sent copies reach the successor instead."""
+        if md.mandate_id not in self.jobs.mandates_done:
+            if self.stopped or (self.retire_at is not None and self._round_of(md) >= self.retire_at):
+                return []
+            self.jobs.on_mandate(md)
+        return [publish("DIRAC_MANDATE_ACK", md)]
+
+    def _round_of(self: ZoneLeader, md: m.migration_mandate_t) -> int:
+        """The round this leader would carry ``md`` out in: its own, or the
+        next it decides if that one has passed (late)."""
+        return max(md.tick, self.tick if self.phase == COLLECT else self.tick + 1)
 
 
 def latest_members(s: m.zone_snapshot_t | None) -> list[int]:
