@@ -115,9 +115,11 @@ WORKERS = max(1, int(os.environ.get("DIRAC_SWEEP_WORKERS", min(2, os.cpu_count()
 # what it decided: 6 of the 7 slow seeds above finish in the budget (41 stays
 # slow), and 472 is slow (a mandate none of whose copies came: given up and
 # counted, unacked_mandates 1).
+# A super-leader elected after a term it voted or stood in but never
+# followed names that term's leaders and earlier ones with no floor
+# (Voter.unheard): 472 finishes (129 rounds run, to round 229: numbers skipped).
 KNOWN: dict[int, str] = {
     41: 'unfinished: 2/3 jobs done in 151 rounds (to round 150)',  # done at round 167 (167 rounds run)
-    472: 'unfinished: 2/3 jobs done in 151 rounds (to round 158)',  # done at round 170 (170 rounds run)
 }
 
 

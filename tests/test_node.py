@@ -163,6 +163,22 @@ def test_a_super_leader_that_abdicated_cut_off_tells_its_next_term_so():
     assert n.super is not None and n.super.term == 4 and n.super.cut_off_term == 1
 
 
+def test_a_super_leader_elected_after_terms_it_never_followed_treats_their_namings_as_unknown():
+    """It voted or stood in term 3 but followed only term 1: a super-leader of
+    term 2 or 3 may have named leaders it never heard of (Voter.unheard)."""
+    n = node(robot=1)
+    n.start(0.0)
+    n.voter.term, n.voter.followed, n.voter.heard = 3, 1, -1e9
+    t = n.voter.deadline()
+    n.on_timer(t)  # stands in term 4
+    for voter in (0, 2):
+        v = m.super_vote_t()
+        v.voter_id, v.candidate_id, v.super_term, v.granted = voter, 1, 4, True
+        n.handle("DIRAC_SUPER_VOTE", v.encode(), t + 1)
+    assert n.super is not None and n.super.term == 4 and n.super.cut_off_term == 3
+    assert n.cut_off_term == -1  # (its own record: terms it led and lost cut off)
+
+
 def assign(zone, leader, term, super_term, tick=-1):
     a = m.leader_assignment_t()
     a.super_term, a.zone, a.leader_id, a.leader_term, a.tick = super_term, zone, leader, term, tick

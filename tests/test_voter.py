@@ -97,3 +97,71 @@ def test_an_abdicated_voter_follows_the_next_and_stands_only_after_a_silence():
     v.elected, v.super_id, v.term = 2, 3, 2
     v.abdicate(5000.0)
     assert v.elected is None and v.deadline() == 5000.0 + CFG.election_ms + 3 * CFG.election_stagger_ms
+
+
+def _fail_over(voters, old, heard_by, cand, t):
+    """``old``'s term ends (it dies) after its heartbeat reached ``heard_by``;
+    then ``cand`` stands. The term it won, if it did."""
+    h = m.heartbeat_t()
+    h.robot_id, h.term = old, voters[old].elected
+    for v in voters:
+        if v.me in heard_by:
+            v.on_heartbeat(h, t)
+    voters[old].abdicate(t)
+    voters[cand].heard = -1e9
+    term = elect(voters, cand, t + 10 * CFG.election_ms)
+    return term if voters[cand].elected == term else None
+
+
+def test_a_winner_that_followed_the_last_term_knows_of_every_earlier_one():
+    voters = [Voter(i, 5, CFG, 0.0) for i in range(5)]
+    assert elect(voters, 3, 10 * CFG.election_ms) == 1
+    assert _fail_over(voters, 3, set(range(5)), 0, 20 * CFG.election_ms) == 2
+    assert voters[0].unheard == -1
+
+
+def test_a_winner_that_voted_in_a_term_it_never_followed_may_not_know_its_namings():
+    """Voter 0 voted for 3 in term 1 and never heard a heartbeat of it (3 won,
+    may have named leaders, and died): its own term says so. (Voter 4 heard
+    one, and refuses a candidate that did not: Raft's up-to-date check.)"""
+    voters = [Voter(i, 5, CFG, 0.0) for i in range(5)]
+    assert elect(voters, 3, 10 * CFG.election_ms) == 1
+    assert _fail_over(voters, 3, {4}, 0, 20 * CFG.election_ms) == 2
+    assert voters[0].unheard == 1
+
+
+def test_a_winner_after_its_own_failed_candidacy_may_not_know_that_term_s_namings():
+    """It stood in term 1 and lost (another may have won it with the others' votes)."""
+    voters = [Voter(i, 5, CFG, 0.0) for i in range(5)]
+    assert elect(voters, 0, 10 * CFG.election_ms, reachable={1}) == 1 and voters[0].elected is None
+    voters[0].heard = -1e9
+    assert elect(voters, 0, 20 * CFG.election_ms) == 2 and voters[0].elected == 2
+    assert voters[0].unheard == 1
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 6), st.frozensets(st.integers(0, 6)), st.frozensets(st.integers(0, 6))),
+                min_size=1, max_size=12))
+def test_every_term_won_before_a_winner_s_is_one_it_followed_or_one_it_knows_it_may_not_know(rounds):
+    """Whoever stands, whom its request reaches and whom the winner's
+    heartbeat then reaches before it dies: every earlier term that was won
+    is the one the winner followed, before it, or no later than ``unheard``."""
+    voters = [Voter(i, 7, CFG, 0.0) for i in range(7)]
+    now, won = 0.0, []
+    for cand, reach, heard_by in rounds:
+        now += 10 * CFG.election_ms
+        voters[cand].heard = -1e9
+        term = elect(voters, cand, now, reachable=reach)
+        if term is None or voters[cand].elected != term:
+            continue
+        w = voters[cand]
+        followed = w.since[0]
+        assert all(t <= followed or t <= w.unheard for t in won), (won, w.since, w.unheard)
+        assert w.unheard == -1 or followed < w.unheard < term
+        won.append(term)
+        h = m.heartbeat_t()
+        h.robot_id, h.term = cand, term
+        for v in voters:
+            if v.me in heard_by:
+                v.on_heartbeat(h, now + 1)
+        w.abdicate(now + 2)

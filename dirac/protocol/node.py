@@ -224,8 +224,10 @@ class Node(Namings, Handover):
         v = self.voter
         if v.elected is not None and (self.super is None or self.super.term != v.elected):
             self._drop_super()
+            # the namings of a term we lost cut off, or of one our majority
+            # voted in that we never heard of, may be unknown to us
             self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance,
-                                     cut_off_term=self.cut_off_term)
+                                     cut_off_term=max(self.cut_off_term, v.unheard))
 
     def on_move_done(self, tick: int, cell: Cell, ok: bool, now: float) -> list[Output]:
         return self._after(self.agent.on_move_done(tick, cell, ok, now), now)

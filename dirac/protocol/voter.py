@@ -5,6 +5,11 @@ election_stagger_ms`` stands for the next term; it wins with the votes of a
 majority of the fleet's roster. One vote per voter per term (kept on disk:
 ``Vote``), so two super-leaders never act in one term, and a minority
 partition never elects one.
+
+A winner knows up to which earlier term it may not know the namings
+(``unheard``): every term after the one it followed, up to the last it
+voted or stood in, may have been won without its hearing of it. No later
+one can have been: it stood in the next term.
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ class Voter:
         self.voted_for: int | None = stable.voted_for if stable and stable.voted_for >= 0 else None  # in self.term
         self.elected: int | None = None  # the term we won, if any
         self.ask_again = float("inf")
+        self.since = (self.followed, self.term)  # candidate: (followed, voted or stood in) when it stood
+        self.unheard = -1  # won: the latest earlier term it may not know the namings of (-1: none)
 
     def stable(self) -> Vote:
         """What must survive a restart."""
@@ -75,6 +82,7 @@ class Voter:
         if self.candidate_term is not None and now < self.heard + self.cfg.election_ms:
             self.ask_again = now + 4 * self.cfg.retransmit_ms  # votes may have been lost
             return [self._request()]
+        self.since = (self.followed, self.term)
         self.term += 1
         self.voted_for = self.me
         self.candidate_term = self.term
@@ -107,6 +115,8 @@ class Voter:
 
     def _check_won(self, now: float) -> list[Output]:
         if self.candidate_term is not None and 2 * len(self.votes) > self.roster:
+            followed, took_part = self.since
+            self.unheard = took_part if took_part > followed else -1
             self.elected, self.candidate_term = self.term, None
             self.super_id, self.followed, self.heard = self.me, self.term, now
         return []
