@@ -103,3 +103,31 @@ def test_the_new_leader_takes_over_once_the_round_before_is_decided():
     ldr = n.leading[0]
     assert ldr.phase == RECOVER and ldr.takeover and ldr.previous == 5
     assert ldr.tick == F - 1  # it asks at the round being finished: members still in it skip nothing
+
+
+def mandate(tick, mid=7):
+    md = m.migration_mandate_t()
+    md.super_term, md.super_leader_id, md.mandate_id, md.from_zone, md.to_zone, md.count, md.tick = 1, 3, mid, 0, 1, 1, tick
+    return md.encode()
+
+
+def test_a_mandate_of_the_hand_over_round_is_answered_by_the_new_leader_once_it_took_over():
+    """Mandates are not handed over: the old leader leaves one of round F or
+    later unanswered (the super-leader sends it again), answering one of its
+    own rounds; the new leader answers a copy once it leads, and keeps it."""
+    old = node(robot=1, cell=9)
+    old.start(0.0)
+    old.handle("DIRAC_Z0_LEADER", assign(0, 1, OLD, 1), 0.0)
+    old.handle("DIRAC_Z0_LEADER", renaming(6, 1), 10.0)
+    assert published(old.handle("DIRAC_Z0_MANDATE", mandate(F), 20.0), "DIRAC_MANDATE_ACK") == []
+    assert 7 not in old.leading[0].jobs.mandates
+    assert published(old.handle("DIRAC_Z0_MANDATE", mandate(F - 1, 8), 20.0), "DIRAC_MANDATE_ACK")
+    new = node(robot=1, cell=9)
+    new.start(0.0)
+    new.handle("DIRAC_Z0_LEADER", assign(0, 5, OLD, 1), 0.0)
+    new.handle("DIRAC_Z0_LEADER", renaming(1, 5), 10.0)
+    assert published(new.handle("DIRAC_Z0_MANDATE", mandate(F), 20.0), "DIRAC_MANDATE_ACK") == []  # not leading yet
+    new.agent.latest[0] = snap.build(0, 5, OLD, F - 1, [new.agent._state(0, F - 1, OLD)], [], [], [], [], [])
+    new.on_timer(30.0)
+    (ack,) = published(new.handle("DIRAC_Z0_MANDATE", mandate(F), 40.0), "DIRAC_MANDATE_ACK")
+    assert ack.mandate_id == 7 and 7 in new.leading[0].jobs.mandates
