@@ -224,8 +224,8 @@ class Node(Namings, Handover):
         v = self.voter
         if v.elected is not None and (self.super is None or self.super.term != v.elected):
             self._drop_super()
-            # the namings of a term we lost cut off, or of one our majority
-            # voted in that we never heard of, may be unknown to us
+            # the namings of a term we lost cut off, or of one we voted or
+            # stood in but never followed, may be unknown to us
             self.super = SuperLeader(self.robot, v.elected, self.roster, self.layout, self.cfg, now, self.balance,
                                      cut_off_term=max(self.cut_off_term, v.unheard))
 

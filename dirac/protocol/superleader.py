@@ -51,8 +51,8 @@ class SuperLeader(Epochs):
                  now: float, balance: bool = True, cut_off_term: int = -1) -> None:
         """``cut_off_term``: the latest super term whose namings this one may
         not know (-1: none): one this robot led and lost cut off from the
-        fleet, or one its voters took part in that it never followed
-        (``Voter.unheard``)."""
+        fleet, or the last it voted or stood in having followed an
+        earlier one (``Voter.unheard``)."""
         self.me, self.term, self.roster = me, term, roster
         self.cut_off_term = cut_off_term
         self.layout, self.cfg, self.balance = layout, config, balance
@@ -148,10 +148,10 @@ class SuperLeader(Epochs):
             # 7320: round 34 of zone 4). No lease: named afresh in our term,
             # past the rounds its zone and neighbours were heard at
             self.past[s.zone] = 1
-            # named in a term we led and lost cut off (or no later than a term
-            # our voters took part in and we never heard of): a super-leader
-            # elected meanwhile may have named another, at a floor neither we
-            # nor the zone's neighbours know (zone-scoped sweep seed 5151: round 91 of
+            # named in a term we led and lost cut off (or no later than one we
+            # voted or stood in but never followed): a super-leader elected
+            # meanwhile may have named another, at a floor neither we nor the
+            # zone's neighbours know (zone-scoped sweep seed 5151: round 91 of
             # zone 0 run again). No floor: the leader starts past all the zone
             # can have run since it last heard of a round decided there
             stale = s.term >> TERM_SHIFT <= self.cut_off_term
