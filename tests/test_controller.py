@@ -429,3 +429,35 @@ def test_each_job_on_the_channel_of_the_zone_holding_its_cell() -> None:
 def test_zones_of_another_map_are_refused() -> None:
     with pytest.raises(ValueError, match="zones of a 9x9 map"):
         JobController(GRID, [], layout=ZoneLayout(9, 9, 3, 3, 1))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 2000), min_size=1, max_size=12), st.data())
+def test_timer_sends_what_a_pass_over_every_job_finds_due(releases: list[int], data) -> None:
+    """``on_timer`` takes the due jobs off its heap: exactly those a pass
+    over every job finds due (release, retransmission or poll), in id order,
+    whatever acks, assignments and dones came between the calls."""
+    free = [c for c in range(12) if c != 5]
+    specs = [JobSpec(i, free[i % len(free)], release_ms=float(r)) for i, r in enumerate(releases)]
+    ctl = JobController(GRID, specs, retransmit_ms=150.0, poll_ms=400.0)
+    now = 0.0
+    for _ in range(data.draw(st.integers(1, 25))):
+        now += data.draw(st.sampled_from([0.0, 1.0, 50.0, 150.0, 400.0, 700.0]))
+        states = list(ctl._jobs.values())
+        due = [s.job.job_id for s in states if (d := ctl._due(s)) is not None and now >= d]
+        attempts = {s.job.job_id: s.attempts for s in states}
+        out = ctl.on_timer(now)
+        assert [j for j, _, _, _ in sent(out)] == due
+        assert [a for _, _, _, a in sent(out)] == [attempts[j] for j in due]
+        published = [s.job.job_id for s in states if s.published_ms is not None]
+        if published:
+            j = data.draw(st.sampled_from(published))
+            cell = specs[j].cell
+            what = data.draw(st.sampled_from(["ack", "assign", "done", "none"]))
+            msg = {"ack": (ACK, lambda: ack(j)), "assign": (ASSIGN, lambda: assignment(j, 1, cell)),
+                   "done": (DONE, lambda: done(j, 1, cell)), "none": None}[what]
+            if msg is not None:
+                ctl.handle(msg[0], msg[1](), now)
+        d = ctl.deadline()
+        pending = [t for s in ctl._jobs.values() if (t := ctl._due(s)) is not None]
+        assert d == (min(pending) if pending else None)
