@@ -1,5 +1,7 @@
 """The super-leader's epoch decisions (dirac/protocol/epochs.py): balancing
 and the renaming of live leaders, on the zones' epoch summaries only."""
+import dirac_msgs as m
+
 from dirac.protocol.epochs import MANDATES_PER_EPOCH
 from dirac.protocol.superleader import SuperLeader
 from test_superleader import CFG, LAYOUT, T1, msgs, summary
@@ -106,8 +108,46 @@ def test_a_mandate_goes_again_each_beat_until_its_zone_acknowledges_it():
     for k in (1, 2):
         (again,) = _beat(sl, t + 1 + k * hb)
         assert (again.mandate_id, again.from_zone, again.tick) == (mm.mandate_id, mm.from_zone, mm.tick)
-    sl.on_mandate_ack(again)
+    sl.on_mandate_ack(ack_of(again, 4, T1 | 16))  # zone 6's leader
     assert _beat(sl, t + 1 + 3 * hb) == [] and sl.stats["unacked_mandates"] == 0
+
+
+def ack_of(mm, leader, term):
+    a = m.mandate_ack_t()
+    a.super_term, a.mandate_id, a.zone, a.tick, a.leader_id, a.term = mm.super_term, mm.mandate_id, mm.from_zone, mm.tick, leader, term
+    return a
+
+
+def test_a_mandate_ack_counts_only_from_the_leader_of_its_zone():
+    """From another robot, or zone 6's leader of another term (one deposed),
+    an ack leaves the mandate to be sent again."""
+    sl, mm, t = _one_mandate()
+    for leader, term in ((5, T1 | 16), (4, T1 | 15)):
+        sl.on_mandate_ack(ack_of(mm, leader, term))
+        assert mm.mandate_id in sl.unacked
+    sl.on_mandate_ack(ack_of(mm, 4, T1 | 16))
+    assert sl.unacked == {}
+
+
+def test_a_renamed_leader_s_ack_counts_only_for_the_rounds_before_its_hand_over():
+    """Zone 6's leader 4 renamed to 9, handing over at round F: the mandate of
+    round F or later is 9's to run, so 4's ack (it may never have heard of
+    its renaming) leaves it to be sent again until 9 acknowledges it; before
+    F it is 4's, also once the hand-over is done."""
+    for handover, runner in ((CFG.mandate_lead + 30, (9, T1 | 50)), (CFG.mandate_lead + 31, (4, T1 | 16))):
+        sl, mm, t = _one_mandate()
+        sl.outgoing[6], sl.leaders[6] = (4, T1 | 16, handover), (9, T1 | 50)
+        other = (9, T1 | 50) if runner[0] == 4 else (4, T1 | 16)
+        sl.on_mandate_ack(ack_of(mm, *other))
+        assert mm.mandate_id in sl.unacked
+        if runner[0] == 4:  # the hand-over done: 9 summarises round F
+            s = summary(6, 9, T1 | 50, t, pop=5)
+            s.tick = handover
+            sl.on_summary(s, t)
+            assert 6 not in sl.outgoing and sl.handed[6] == (4, T1 | 16, handover)
+        assert sl.runs(6, mm.tick) == runner
+        sl.on_mandate_ack(ack_of(mm, *runner))
+        assert sl.unacked == {}
 
 
 def test_a_mandate_never_acknowledged_is_given_up_and_counted_once_its_zone_passed_its_round():

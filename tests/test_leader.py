@@ -374,7 +374,8 @@ def test_a_mandate_for_its_zone_is_acknowledged_each_copy():
     md = mandate(7, 9)
     for _ in range(2):
         (a,) = msgs(ldr.handle("MANDATE", md, 100.0), "DIRAC_MANDATE_ACK")
-        assert (a.mandate_id, a.from_zone, a.super_term) == (7, 0, 1)
+        # signed by the leader: the super-leader counts it from the one that runs round 9 alone
+        assert (a.mandate_id, a.zone, a.tick, a.super_term, a.leader_id, a.term) == (7, 0, 9, 1, 0, TERM)
     assert 7 in ldr.jobs.mandates
     other = m.migration_mandate_t()
     other.mandate_id, other.from_zone, other.to_zone, other.tick = 8, 1, 0, 9

@@ -12,7 +12,10 @@ same on a simulated clock and across real processes (DESIGN §2).
   past its round (sent once, a lost mandate silently changed the balancing).
   Only a leader that runs its round acknowledges it (leader_recovery.py):
   one renamed live, whose hand-over round comes first, leaves it to its
-  successor, which answers a later copy (mandates are not handed over).
+  successor, which answers a later copy (mandates are not handed over);
+  and the super-leader counts an ack (signed: ``mandate_ack_t``) only
+  from the leader it knows runs that round (``SuperLeader.runs``), which
+  covers a renamed leader that never heard of its renaming.
 * Renaming: a member closer to the centroid than the leader for
   ``hysteresis`` epochs in a row (a leader that left its zone is far from
   it) takes over at round epoch + handover_lead: the old leader runs the
@@ -95,8 +98,14 @@ class Epochs:
             out.append(publish(zone_channel(src, "MANDATE"), mm))
         return out
 
-    def on_mandate_ack(self: SuperLeader, ack: m.migration_mandate_t) -> list[Output]:
-        self.unacked.pop(ack.mandate_id, None)
+    def on_mandate_ack(self: SuperLeader, ack: m.mandate_ack_t) -> list[Output]:
+        """Counted only from the leader that runs the mandate's round: a leader
+        renamed live that has not heard of it (every renaming copy and lease
+        lost) would otherwise take a mandate of a round after its hand-over,
+        and its successor would never get one."""
+        held = self.unacked.get(ack.mandate_id)
+        if held is not None and self.runs(held[0].from_zone, held[0].tick) == (ack.leader_id, ack.term):
+            del self.unacked[ack.mandate_id]
         return []
 
     def _resend_mandates(self: SuperLeader, now: float) -> list[Output]:

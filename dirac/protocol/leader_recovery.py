@@ -161,7 +161,15 @@ class Recovery:
             if self.stopped or (self.retire_at is not None and self._round_of(md) >= self.retire_at):
                 return []
             self.jobs.on_mandate(md)
-        return [publish("DIRAC_MANDATE_ACK", md)]
+        return [publish("DIRAC_MANDATE_ACK", self._mandate_ack(md))]
+
+    def _mandate_ack(self: ZoneLeader, md: m.migration_mandate_t) -> m.mandate_ack_t:
+        """Signed by this leader: the super-leader counts an ack only from the
+        leader that runs the mandate's round (epochs.py)."""
+        a = m.mandate_ack_t()
+        a.super_term, a.mandate_id, a.zone, a.tick = md.super_term, md.mandate_id, md.from_zone, md.tick
+        a.leader_id, a.term = self.me, self.term
+        return a
 
     def _round_of(self: ZoneLeader, md: m.migration_mandate_t) -> int:
         """The round this leader would carry ``md`` out in: its own, or the

@@ -84,6 +84,7 @@ class SuperLeader(Epochs):
         # zone -> (renamed live leader, its term, the round it hands over at)
         self.outgoing: dict[int, tuple[int, int, int]] = {}
         self.outgoing_heard: dict[int, tuple[m.zone_summary_t, float]] = {}  # zone -> its outgoing leader's last summary
+        self.handed: dict[int, tuple[int, int, int]] = {}  # zone -> its latest hand-over done, as in outgoing
         self.beats = 0
         self.unacked: dict[int, tuple[m.migration_mandate_t, float]] = {}  # mandate id -> (it, last sent)
         self.stats = {"leader_changes": 0, "mandates": 0, "unconfident_epochs": 0, "unacked_mandates": 0}
@@ -120,8 +121,17 @@ class SuperLeader(Epochs):
             return []
         self.summaries[s.zone] = (s, now)
         if o is not None and s.tick >= o[2]:
-            del self.outgoing[s.zone]  # handed over
+            self.handed[s.zone] = self.outgoing.pop(s.zone)  # handed over
         return self._epoch(s, now) + self._renew(s, now)
+
+    def runs(self, zone: int, tick: int) -> tuple[int, int] | None:
+        """(leader, leader term) that runs ``zone``'s round ``tick``, as far as
+        this super-leader knows: one renamed live the rounds before its
+        hand-over, its successor those from it on."""
+        for o in (self.handed.get(zone), self.outgoing.get(zone)):
+            if o is not None and tick < o[2]:
+                return o[0], o[1]
+        return self.leaders.get(zone)
 
     def _outgoing_summary(self, s: m.zone_summary_t, until: int, now: float) -> list[Output]:
         """A renamed leader runs its zone up to the hand-over: its lease goes

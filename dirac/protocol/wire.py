@@ -51,7 +51,7 @@ GLOBAL_TOPICS: dict[str, type] = {
     "DIRAC_ASSIGNMENTS": m.job_assignment_t,  # leaders -> controller (who took a job)
     "DIRAC_SUPER_HEARTBEAT": m.heartbeat_t,  # super-leader -> all (and per-zone lease acks)
     "DIRAC_ZONE_SUMMARY": m.zone_summary_t,  # leaders -> super-leader
-    "DIRAC_MANDATE_ACK": m.migration_mandate_t,  # a zone's leader -> super-leader: the mandate, echoed
+    "DIRAC_MANDATE_ACK": m.mandate_ack_t,  # a zone's leader -> super-leader: it holds the mandate
     "DIRAC_ELECTION": m.election_report_t,  # robots -> super-leader
     "DIRAC_SUPER_VOTE_REQUEST": m.super_vote_request_t,
     "DIRAC_SUPER_VOTE": m.super_vote_t,
