@@ -453,11 +453,10 @@ def test_timer_sends_what_a_pass_over_every_job_finds_due(releases: list[int], d
         if published:
             j = data.draw(st.sampled_from(published))
             cell = specs[j].cell
-            what = data.draw(st.sampled_from(["ack", "assign", "done", "none"]))
-            msg = {"ack": (ACK, lambda: ack(j)), "assign": (ASSIGN, lambda: assignment(j, 1, cell)),
-                   "done": (DONE, lambda: done(j, 1, cell)), "none": None}[what]
-            if msg is not None:
-                ctl.handle(msg[0], msg[1](), now)
+            heard = data.draw(st.sampled_from([None, (ACK, ack(j)), (ASSIGN, assignment(j, 1, cell)),
+                                               (DONE, done(j, 1, cell))]))
+            if heard is not None:
+                ctl.handle(*heard, now)
         d = ctl.deadline()
         pending = [t for s in ctl._jobs.values() if (t := ctl._due(s)) is not None]
         assert d == (min(pending) if pending else None)
